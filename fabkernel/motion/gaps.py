@@ -10,8 +10,11 @@ A gap is a run of missing samples of one marker. Gaps up to a configurable lengt
   across it (monotone cubic) and carried back by the frame of each gap frame: the fill moves
   with the body, meets the measured samples at both ends, and spreads the slow slide of skin
   over bone across the gap.
-* ``spline`` -- a cubic spline through the marker's own samples around the gap, where no
-  three rigid neighbours are visible.
+* ``spline`` -- a cubic spline through the marker's own samples around the gap.
+
+``auto`` (the default) uses the spline for gaps up to a tenth of a second, where it is the
+more accurate, and rigid neighbours beyond, falling back to the spline where no three
+neighbours are visible.
 
 Longer gaps stay gaps (NaN, ``valid`` False) and are reported. Nothing is ever bridged with a
 straight line.
@@ -40,6 +43,10 @@ _MAX_CANDIDATES = 6
 _ANCHOR = 3
 #: neighbours closer to a line than this (mm, smallest spread across the line) give no rotation
 _MIN_SPREAD_MM = 5.0
+#: gaps up to this long are filled from the marker's own spline first, rigid neighbours after:
+#: over a tenth of a second the spline is the more accurate (measured on the shared recordings,
+#: median RMSE at 6 frames: spline 0.17 mm, rigid 0.37 mm; at 30 frames: 13.7 vs 3.8 mm)
+_SPLINE_FIRST_S = 0.1
 #: seconds of context either side of a gap used to rank neighbours and to fit the spline
 _CONTEXT_S = 0.5
 
@@ -102,10 +109,15 @@ class GapFiller:
         self.labels = tuple(labels)
         self.F = positions.shape[0]
         self.ctx = max(3, int(round(_CONTEXT_S * rate_hz)))
+        self.short = int(round(_SPLINE_FIRST_S * rate_hz))
         self.pools: dict[int, list[int]] = {}
 
     def fill(self, j: int, s: int, e: int, method: FillMethod = "auto") -> tuple[np.ndarray | None, str | None]:
         """(values, how) for marker column j, frames [s, e); (None, None) when impossible."""
+        if method == "auto" and e - s <= self.short:
+            values = self.spline(j, s, e)
+            if values is not None:
+                return values, "spline"
         if method in ("auto", "rigid"):
             values = self.rigid(j, s, e)
             if values is not None:
