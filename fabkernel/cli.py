@@ -1,0 +1,127 @@
+"""The ``fabkernel`` command."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from importlib import resources
+from pathlib import Path
+from typing import Sequence
+
+from . import __version__
+from .errors import FabError, InputError
+
+SAMPLE = "85_02.c3d"
+
+
+def sample_path() -> Path:
+    """The recording bundled with the package (CMU trial 85_02; credit in CREDIT.txt)."""
+    return Path(str(resources.files("fabkernel").joinpath("data/samples", SAMPLE)))
+
+
+def _label_mapping(pairs: Sequence[str]) -> dict[str, str]:
+    mapping = {}
+    for pair in pairs:
+        if "=" not in pair:
+            raise InputError(f"--label {pair!r}: write it as RAW=LABEL, e.g. --label Subj:LHeel=LHEE")
+        raw, label = pair.split("=", 1)
+        mapping[raw.strip()] = label.strip()
+    return mapping
+
+
+def _fmt_table(rows: list[list[str]], header: list[str]) -> str:
+    widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
+    line = lambda r: "  ".join(str(x).rjust(w) if i else str(x).ljust(w) for i, (x, w) in enumerate(zip(r, widths)))  # noqa: E731
+    return "\n".join([line(header), line(["-" * w for w in widths]), *map(line, rows)])
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    from .drawings.motion_plot import plot_design_markers
+    from .motion import CleanParams, clean, load
+    from .motion.summary import summarise_recording
+
+    path = sample_path() if args.sample else Path(args.file)
+    if args.sample and args.file:
+        raise InputError("give either a FILE or --sample, not both")
+    if not args.sample and not args.file:
+        raise InputError("fabkernel inspect needs a FILE.c3d (or --sample for the bundled recording)")
+    motion = load(path, labels=_label_mapping(args.label))
+    params = CleanParams(
+        max_gap_s=args.max_gap,
+        cutoff_hz=None if args.filter_tol is not None else args.cutoff,
+        filter_tol_mm=args.filter_tol,
+    )
+    cleaned = clean(motion, params)
+    summary = summarise_recording(motion, cleaned)
+    png = Path(args.png) if args.png else Path(args.output) / f"{path.stem}_markers.png"
+    plot_design_markers(cleaned.motion, png)
+    if args.json:
+        data = summary.as_dict()
+        data["plot"] = str(png)
+        print(json.dumps(data, indent=2))
+        return 0
+    s = summary
+    print(f"{s.path}")
+    print(f"  rate {s.rate_hz:g} Hz, {s.frames} frames, {s.duration_s:.3f} s, units {s.units} (fabkernel works in mm)")
+    print(f"  markers kept: {len(s.markers)}; virtual markers purged: {len(s.purged)}"
+          + (f" ({', '.join(s.purged)})" if s.purged else ""))
+    if s.flagged:
+        print(f"  outside the 41-marker vocabulary (kept, flagged): {', '.join(s.flagged)}")
+    print(f"  cleaning: {'; '.join(s.history[1:]) or 'nothing to do'}")
+    rows = []
+    for m in s.markers:
+        still = sum(c.duration_s for c in m.clusters)
+        rows.append([
+            ("*" if m.design else " ") + m.label,
+            m.raw_label,
+            m.gaps,
+            m.longest_gap,
+            f"{m.missing_pct:.1f}",
+            f"{m.filled}/{m.open}",
+            "-" if m.cutoff_hz is None else f"{m.cutoff_hz:g}",
+            f"{m.filter_max_mm:.1f}",
+            f"{m.filter_p95_mm:.1f}",
+            len(m.clusters),
+            f"{still:.2f}",
+        ])
+    print()
+    print(_fmt_table(rows, ["marker", "raw label", "gaps", "longest", "% miss", "fill/open",
+                            "fc Hz", "filt max mm", "filt p95 mm", "still", "still s"]))
+    print("\n  * design marker (thesis 3.1). longest gap in frames; fill/open: gaps filled / left open;"
+          "\n  filt: how far the low-pass filter moved the marker; still: stillness clusters and their total time.")
+    print(f"\nplot: {png}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="fabkernel", description="From motion-capture recordings of dance to fabrication data.")
+    p.add_argument("--version", action="version", version=f"fabkernel {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    i = sub.add_parser("inspect", help="what a C3D recording holds, how cleaning changes it, and a plot")
+    i.add_argument("file", nargs="?", help="a .c3d recording")
+    i.add_argument("--sample", action="store_true", help=f"use the bundled recording {SAMPLE}")
+    i.add_argument("-o", "--output", default="out", help="folder for the plot (default: out)")
+    i.add_argument("--png", help="path of the plot (default: OUTPUT/<recording>_markers.png)")
+    i.add_argument("--label", action="append", default=[], metavar="RAW=LABEL",
+                   help="map a raw point label onto the vocabulary (repeatable; LABEL '' drops the point)")
+    i.add_argument("--cutoff", type=float, default=6.0, help="low-pass cut-off in Hz (default 6)")
+    i.add_argument("--filter-tol", type=float, metavar="MM",
+                   help="choose the cut-off per marker as the lowest moving no sample more than MM")
+    i.add_argument("--max-gap", type=float, default=0.5, help="fill gaps up to this many seconds (default 0.5)")
+    i.add_argument("--json", action="store_true", help="print the report as JSON")
+    i.set_defaults(run=_inspect)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except FabError as exc:
+        print(f"fabkernel: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Layer 6: drawings -- plots, flattening, nesting, DXF cut sheets."""

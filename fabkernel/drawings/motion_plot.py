@@ -1,0 +1,74 @@
+"""A picture of a recording: the 14 design markers in 3D and their height over time."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..motion import DESIGN_PAIRS, Motion  # noqa: E402
+
+#: one colour per left/right pair; left solid, right dashed
+_PAIR_COLOURS = ("#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d")
+
+
+def _write_atomically(fig, path: Path, dpi: int) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=dpi)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def plot_design_markers(motion: Motion, path: str | Path, *, title: str | None = None, dpi: int = 110) -> Path:
+    """Write a PNG: a 3D view of the design-marker trajectories and their heights over time."""
+    path = Path(path)
+    fig = plt.figure(figsize=(13, 6.2))
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    axz = fig.add_subplot(1, 2, 2)
+    t = motion.times
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for colour, pair in zip(_PAIR_COLOURS, DESIGN_PAIRS):
+        for label, style in zip(pair, ("-", "--")):
+            if label not in motion:
+                continue
+            p = motion.marker(label) / 1000.0
+            ax3.plot(p[:, 0], p[:, 1], p[:, 2], style, color=colour, lw=1.0, label=label)
+            axz.plot(t, p[:, 2], style, color=colour, lw=1.0, label=label)
+            if np.isfinite(p).any():
+                lo = np.minimum(lo, np.nanmin(p, axis=0))
+                hi = np.maximum(hi, np.nanmax(p, axis=0))
+    if np.isfinite(lo).all():
+        # equal axes, so the form is not distorted
+        centre, half = (lo + hi) / 2, max((hi - lo).max() / 2, 0.1)
+        ax3.set_xlim(centre[0] - half, centre[0] + half)
+        ax3.set_ylim(centre[1] - half, centre[1] + half)
+        ax3.set_zlim(max(0.0, centre[2] - half), max(0.0, centre[2] - half) + 2 * half)
+    ax3.set_xlabel("x (m)")
+    ax3.set_ylabel("y (m)")
+    ax3.set_zlabel("z (m)")
+    ax3.set_title("design markers, 3D")
+    axz.set_xlabel("time (s)")
+    axz.set_ylabel("height z (m)")
+    axz.set_title("height over time")
+    axz.grid(True, alpha=0.3)
+    axz.legend(ncol=2, fontsize=7, loc="upper right")
+    name = motion.source.path.name if motion.source.path else "motion"
+    fig.suptitle(title or f"{name}: {motion.n_frames} frames @ {motion.rate_hz:g} Hz")
+    fig.tight_layout()
+    try:
+        _write_atomically(fig, path, dpi)
+    finally:
+        plt.close(fig)
+    return path
