@@ -1,0 +1,106 @@
+"""The Model: what a design is made of. STEP, BOM, pictures and checks are all derived from it,
+so they cannot disagree (the BOM counts the parts that are in the STEP file).
+
+Layer 4: parts build Parts, designs compose a Model, export reads it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Iterable, Iterator, Mapping
+
+from .errors import GeometryError, InputError
+
+Quantity = float | int | str
+
+
+@dataclass(frozen=True, eq=False)
+class Part:
+    """One thing a workshop makes or buys.
+
+    ``shape`` is a build123d Shape: a Solid for everything cut, bent, welded or cast; a Face
+    for an area item (the protective surface); None for items listed by quantity only
+    (rope). ``quantities`` carries what the BOM lists: lengths in mm, masses in kg, areas in
+    m2, volumes in m3, counts; its keys end in their unit (``cut_length_mm``, ``mass_kg``).
+    """
+
+    id: str
+    family: str
+    material: str
+    shape: object | None = None
+    section: str | None = None
+    centreline: object | None = None
+    quantities: Mapping[str, Quantity] = field(default_factory=dict)
+    #: RGB in 0..1 for the STEP file and pictures
+    colour: tuple[float, float, float] = (0.6, 0.6, 0.62)
+
+    def __post_init__(self):
+        if not self.id or any(c.isspace() for c in self.id):
+            raise InputError(f"part id {self.id!r} must be non-empty and without spaces")
+        object.__setattr__(self, "quantities", MappingProxyType(dict(self.quantities)))
+
+    @property
+    def is_solid(self) -> bool:
+        return self.shape is not None and type(self.shape).__name__ == "Solid"
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    name: str
+    parts: tuple[Part, ...]
+    #: free-form facts about how the model was made (recordings, parameters, versions)
+    meta: Mapping[str, Quantity] = field(default_factory=dict)
+
+    def __post_init__(self):
+        parts = tuple(self.parts)
+        seen: set[str] = set()
+        for p in parts:
+            if p.id in seen:
+                raise InputError(f"model {self.name!r}: two parts have the id {p.id!r}")
+            seen.add(p.id)
+        object.__setattr__(self, "parts", parts)
+        object.__setattr__(self, "meta", MappingProxyType(dict(self.meta)))
+
+    def __iter__(self) -> Iterator[Part]:
+        return iter(self.parts)
+
+    def __len__(self) -> int:
+        return len(self.parts)
+
+    def family(self, name: str) -> tuple[Part, ...]:
+        return tuple(p for p in self.parts if p.family == name)
+
+    @property
+    def families(self) -> tuple[str, ...]:
+        return tuple(dict.fromkeys(p.family for p in self.parts))
+
+    @property
+    def solids(self) -> tuple[Part, ...]:
+        return tuple(p for p in self.parts if p.is_solid)
+
+    def part(self, part_id: str) -> Part:
+        for p in self.parts:
+            if p.id == part_id:
+                return p
+        raise InputError(f"model {self.name!r} has no part {part_id!r}")
+
+    def check_valid(self) -> None:
+        """Every shape passes BRepCheck_Analyzer, or GeometryError names the first that fails."""
+        for p in self.parts:
+            if p.shape is not None and not shape_is_valid(p.shape):
+                raise GeometryError(
+                    f"part {p.id} ({p.family}) is not a valid B-rep shape (BRepCheck failed); "
+                    "change the parameter that sized it"
+                )
+
+
+def shape_is_valid(shape) -> bool:
+    from OCP.BRepCheck import BRepCheck_Analyzer
+
+    wrapped = getattr(shape, "wrapped", shape)
+    return wrapped is not None and not wrapped.IsNull() and BRepCheck_Analyzer(wrapped).IsValid()
+
+
+def merge(name: str, groups: Iterable[Iterable[Part]], meta: Mapping[str, Quantity] | None = None) -> Model:
+    return Model(name, tuple(p for g in groups for p in g), meta or {})
