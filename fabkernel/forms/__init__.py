@@ -1,0 +1,11 @@
+"""Layer 3: forms -- the positive space of a placed movement (thesis 3.1.2, 4.2.2).
+
+Rails (marker curves as polylines measured by arc length), ruled surfaces between symmetric
+markers, ladder grids between the rails of one body side, and loosely spaced supports.
+"""
+
+from .rails import Rail
+from .ruled import ruled_surface
+from .grids import Bar, Grid, Rope, ladder_grid, supports
+
+__all__ = ["Bar", "Grid", "Rail", "Rope", "ladder_grid", "ruled_surface", "supports"]
