@@ -5,19 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from importlib import resources
 from pathlib import Path
 from typing import Sequence
 
 from . import __version__
 from .errors import FabError, InputError
 
-SAMPLE = "85_02.c3d"
-
-
-def sample_path() -> Path:
-    """The recording bundled with the package (CMU trial 85_02; credit in CREDIT.txt)."""
-    return Path(str(resources.files("fabkernel").joinpath("data/samples", SAMPLE)))
+from .samples import SAMPLE, sample_path
 
 
 def _label_mapping(pairs: Sequence[str]) -> dict[str, str]:
