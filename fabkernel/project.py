@@ -73,6 +73,9 @@ class CleanSpec:
 @dataclass(frozen=True)
 class CurvesSpec:
     tol_mm: float = 25.0
+    #: minimum radius of curvature of the design curves; independent of the tube size, so a
+    #: change of tube reuses the fitted curves (the bent centreline takes the die's CLR)
+    r_min_mm: float = 250.0
     bend_tol_mm: float = 40.0
 
 
