@@ -49,7 +49,7 @@ def _inspect(args: argparse.Namespace) -> int:
     cleaned = clean(motion, params)
     summary = summarise_recording(motion, cleaned)
     png = Path(args.png) if args.png else Path(args.output) / f"{path.stem}_markers.png"
-    plot_design_markers(cleaned.motion, png)
+    plot_design_markers(cleaned.motion, png, clusters=[c for m in summary.markers for c in m.clusters])
     if args.json:
         data = summary.as_dict()
         data["plot"] = str(png)

@@ -65,7 +65,10 @@ class PathSpec:
 
 @dataclass(frozen=True)
 class CleanSpec:
-    cutoff_hz: float = 6.0
+    #: one low-pass cut-off for every marker; when absent, each marker gets the lowest cut-off
+    #: that moves it no more than half of [curves] tol_mm (the filter spends that share of the
+    #: geometric tolerance, the curve fit the rest)
+    cutoff_hz: float | None = None
     max_gap_s: float = 0.5
     decimate: int = 4
 
@@ -148,9 +151,9 @@ def _section(cls, data: Mapping[str, Any], section: str, fail):
     values = {}
     ranges = parameter_ranges()
     for name, value in data.items():
-        default = getattr(cls(), name)
-        kind = int if isinstance(default, int) and not isinstance(default, bool) else float
-        if isinstance(default, (int, float)) and not isinstance(default, bool):
+        kind_text = str(known[name].type)
+        if kind_text.startswith(("int", "float")):
+            kind = int if kind_text.startswith("int") else float
             value = _number(f"[{section}] ", name, value, kind, fail)
             r = ranges.get(f"{section}.{name}")
             if r is not None and not (r.min <= value <= r.max):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
+from typing import Iterable
 
 import matplotlib
 
@@ -12,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..motion import DESIGN_PAIRS, Motion  # noqa: E402
+from ..motion import DESIGN_PAIRS, Cluster, Motion  # noqa: E402
 
 #: one colour per left/right pair; left solid, right dashed
 _PAIR_COLOURS = ("#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d")
@@ -30,8 +31,16 @@ def _write_atomically(fig, path: Path, dpi: int) -> None:
         raise
 
 
-def plot_design_markers(motion: Motion, path: str | Path, *, title: str | None = None, dpi: int = 110) -> Path:
-    """Write a PNG: a 3D view of the design-marker trajectories and their heights over time."""
+def plot_design_markers(
+    motion: Motion,
+    path: str | Path,
+    *,
+    clusters: Iterable[Cluster] = (),
+    title: str | None = None,
+    dpi: int = 110,
+) -> Path:
+    """Write a PNG: a 3D view of the design-marker trajectories and their heights over time;
+    stillness clusters of design markers as dots (3D) and bands (time)."""
     path = Path(path)
     fig = plt.figure(figsize=(13, 6.2))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
@@ -55,6 +64,12 @@ def plot_design_markers(motion: Motion, path: str | Path, *, title: str | None =
         ax3.set_xlim(centre[0] - half, centre[0] + half)
         ax3.set_ylim(centre[1] - half, centre[1] + half)
         ax3.set_zlim(max(0.0, centre[2] - half), max(0.0, centre[2] - half) + 2 * half)
+    still = [c for c in clusters if c.label in {lb for pair in DESIGN_PAIRS for lb in pair}]
+    if still:
+        centres = np.array([c.centre for c in still]) / 1000.0
+        ax3.scatter(centres[:, 0], centres[:, 1], centres[:, 2], s=14, c="k", marker="o", label="stillness")
+        for c in still:
+            axz.axvspan(c.start_s, c.stop_s, color="0.85", alpha=0.25, lw=0)
     ax3.set_xlabel("x (m)")
     ax3.set_ylabel("y (m)")
     ax3.set_zlabel("z (m)")
