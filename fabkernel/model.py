@@ -34,11 +34,14 @@ class Part:
     quantities: Mapping[str, Quantity] = field(default_factory=dict)
     #: RGB in 0..1 for the STEP file and pictures
     colour: tuple[float, float, float] = (0.6, 0.6, 0.62)
+    #: structured shop data that is not a single quantity, e.g. ``{"bend_table": BendTable}``
+    fabrication: Mapping[str, object] = field(default_factory=dict)
 
     def __post_init__(self):
         if not self.id or any(c.isspace() for c in self.id):
             raise InputError(f"part id {self.id!r} must be non-empty and without spaces")
         object.__setattr__(self, "quantities", MappingProxyType(dict(self.quantities)))
+        object.__setattr__(self, "fabrication", MappingProxyType(dict(self.fabrication)))
 
     @property
     def is_solid(self) -> bool:

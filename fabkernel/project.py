@@ -84,7 +84,7 @@ class CurvesSpec:
 
 @dataclass(frozen=True)
 class StructureSpec:
-    edge_radius_mm: float = 30.0
+    edge_radius_mm: float = 40.0
     grip_diameter_mm: float = 32.0
     grid_m: int = 8
     grid_n: int = 3

@@ -42,8 +42,9 @@ MAX_EXTENSION_TRIES = 4
 #: about this distance times the slope of the cut, i.e. below 1e-3 mm.
 GENERATOR_INSET_MM = 1e-4
 
-#: Angular samples of the generators before the longest is refined by a bounded 1D search.
-GENERATOR_SAMPLES = 120
+#: Angular samples of the generators before the longest is refined by a bounded 1D search; the
+#: saddle profile is smooth with at most two crests, so 10 degree steps bracket the longest.
+GENERATOR_SAMPLES = 36
 
 #: An extended end face counts as left standing when the cut bar reaches this close (mm) to it.
 _END_LEFT_MM = 1e-6

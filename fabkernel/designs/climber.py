@@ -1,0 +1,356 @@
+"""The climbing structure of thesis section 4.2 ("The playscape"), from a project to a Model.
+
+Stages (each reuses its cached result while its own inputs are unchanged):
+
+1. motion   recordings -> cleaned, placed movements along the designer's path
+2. curves   one design curve per design marker (tolerance + minimum radius)
+3. parts    edge tubes bent on line-arc centrelines with the die's CLR, caps on every open
+            end, climbing grids of drilled bars with ropes, loosely spaced supports, telescopic
+            footings under the lowest points, the protective surface with its layers.
+
+Edge tube sizes follow the thesis ratio table (``parts/data/climber_ratios.csv``) applied to
+the edge radius, each snapped to a real EN 10219 section. The grid bars are hand-gripping
+components: where the ratio table gives a diameter outside the 24-39 mm the standards allow,
+they take the project's grip diameter instead (and the BOM says so).
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from functools import lru_cache
+from importlib import resources
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .. import tables
+from ..curves.bending import Centreline, line_arc_centreline
+from ..curves.fit import DesignCurve
+from ..details.holes import drill_part
+from ..details.saddle import bar_between
+from ..errors import FabError, InputError
+from ..forms import Bar, Rail, ladder_grid, supports
+from ..model import Model, Part
+from ..parts import mass_kg
+from ..parts.cap import make_cap
+from ..parts.footing import FootingDesign, make_footing
+from ..parts.surface import SurfaceLayer, default_layers, protective_surface
+from ..parts.tube import sweep_tube
+from ..project import Project
+from ..project import parameter_ranges
+from .stages import BuildCache, MotionStage, Progress, curve_key, curve_stage, motion_key, motion_stage
+
+#: rails of the two climbing grids and the two sides with supports only (thesis 4.2.2)
+GRID_LOWER = ("RHEE", "RKNE", "RFWT", "RSHO")  # right lower body
+GRID_UPPER = ("LWRA", "LELB", "LSHO", "LFHD")  # left upper body
+SUPPORT_LOWER = ("LHEE", "LKNE", "LFWT", "LSHO")  # left lower body
+SUPPORT_UPPER = ("RWRA", "RELB", "RSHO", "RFHD")  # right upper body
+LOWER_BODY = frozenset({"LHEE", "RHEE", "LKNE", "RKNE", "LFWT", "RFWT"})
+
+MATERIAL_TUBE = "steel S235JRH (EN 10219)"
+MATERIAL_ROPE = "polyester rope 16 mm, rope rings"
+#: holes drilled through the grid bars for the rope rings (a 6 mm ring wire with play)
+ROPE_RING_HOLE_MM = 10.0
+#: the lowest samples of the tube axes considered as support points, per footing asked for
+#: (the thesis sorted 200 points for a handful of supports)
+LOW_POINTS_PER_FOOTING = 40
+#: two footings on one tube stand at least this far apart along it (mm)
+FOOTING_MIN_SPACING_MM = 600.0
+
+COLOUR_EDGE = (0.12, 0.12, 0.14)
+COLOUR_BAR = (0.45, 0.45, 0.5)
+COLOUR_CAP = (0.8, 0.1, 0.1)
+
+
+@lru_cache(maxsize=1)
+def ratio_table() -> Mapping[str, float]:
+    text = resources.files("fabkernel.parts").joinpath("data/climber_ratios.csv").read_text(encoding="utf-8")
+    rows = [line for line in text.splitlines() if line.strip() and not line.startswith("#")]
+    return MappingProxyType({r["element"]: float(r["ratio"]) for r in csv.DictReader(rows)})
+
+
+@dataclass(frozen=True)
+class Sizes:
+    edge_lower: tables.CHS
+    edge_upper: tables.CHS
+    bar_lower: tables.CHS  # vertical supports
+    bar_upper: tables.CHS
+    grid_lower: tables.CHS
+    grid_upper: tables.CHS
+    notes: tuple[str, ...] = ()
+
+
+def sizes_for(edge_radius: float, grip_diameter: float) -> Sizes:
+    """Sections from the ratio table; grid bars kept inside the hand-gripping range."""
+    r = ratio_table()
+    grip = parameter_ranges()["structure.grip_diameter_mm"]
+    notes = []
+
+    def pick(element: str) -> tables.CHS:
+        return tables.snap(2.0 * r[element] * edge_radius)
+
+    def grip_bar(element: str) -> tables.CHS:
+        s = pick(element)
+        if grip.min <= s.od <= grip.max:
+            return s
+        inside = [c for c in tables.sections() if grip.min <= c.od <= grip.max]
+        g = min(inside, key=lambda c: (abs(c.od - grip_diameter), -c.wall))
+        notes.append(f"{element}: ratio table gives {s.name}, outside the {grip.min:g}-{grip.max:g} mm hand grip; "
+                     f"{g.name} used ({grip.source})")
+        return g
+
+    return Sizes(pick("lower_edges"), pick("upper_edges"), pick("lower_vertical_bars"), pick("upper_vertical_bars"),
+                 grip_bar("lower_grid"), grip_bar("upper_grid"), tuple(notes))
+
+
+@dataclass(frozen=True, eq=False)
+class ClimberBuild:
+    project: Project
+    model: Model
+    curves: Mapping[str, DesignCurve]
+    centrelines: Mapping[str, Centreline]
+    motion: MotionStage
+    sizes: Sizes
+    #: bars left out, each with the reason (too flat on its tube, too short, or not makeable)
+    omitted: tuple[str, ...] = ()
+    timings: Mapping[str, float] = field(default_factory=dict)
+
+
+def _edge_section(sizes: Sizes, curve_name: str) -> tables.CHS:
+    return sizes.edge_lower if curve_name.split("-")[0] in LOWER_BODY else sizes.edge_upper
+
+
+def _tube_parts(curves, sizes: Sizes, bend_tol: float):
+    tubes, caps, centrelines, solids = [], [], {}, {}
+    for name, dc in curves.items():
+        sec = _edge_section(sizes, name)
+        pid = f"tube-{name}"
+        try:
+            cl = line_arc_centreline(dc.edge, section=sec, tol_bend=bend_tol)
+            solid = sweep_tube(cl, sec, name=pid)
+        except FabError as exc:
+            raise type(exc)(f"edge tube {pid} ({sec.name}): {exc}") from None
+        table = cl.bend_table()
+        centrelines[name] = cl
+        solids[name] = solid
+        tubes.append(Part(
+            pid, "edge_tube", MATERIAL_TUBE, solid, sec.name, cl.wire,
+            {"cut_length_mm": table.cut_length_mm, "developed_length_mm": cl.length, "bends": cl.n_bends,
+             "clr_mm": cl.clr, "mass_kg": sec.mass_kg_per_m * cl.length / 1000.0,
+             "max_deviation_mm": cl.deviation.max if cl.deviation else float("nan")},
+            COLOUR_EDGE,
+            {"bend_table": table},
+        ))
+        pts = cl.sample()
+        for end, (p, q) in (("start", (pts[0], pts[1])), ("end", (pts[-1], pts[-2]))):
+            d = p - q
+            caps.append(make_cap(sec, tuple(p), tuple(d / np.linalg.norm(d)), id=f"cap-{name}-{end}"))
+    return tubes, caps, centrelines, solids
+
+
+#: a bar meets a tube at no less than this angle to its axis: flatter, the saddle cut runs
+#: along the tube and the weld has nothing to hold
+MIN_BAR_ANGLE_DEG = 25.0
+#: a bar is at least this many of its diameters long between the tube surfaces; shorter, the
+#: two tubes are welded to each other, not joined by a bar
+MIN_BAR_CLEAR_OF_OD = 2.0
+
+
+#: a bar is at most this share of the diameter of the tube it lands on (branch-to-chord ratio):
+#: wider, the saddle cut has no flank left to weld
+MAX_BRANCH_RATIO = 0.8
+
+
+class _LocalTubes:
+    """Short pieces of each edge tube around a point, for the saddle cuts: a boolean with three
+    edges of tube is a hundred times faster than with the whole bent tube, and the cut surface
+    is the same (the bar only ever touches the tube near its end point)."""
+
+    def __init__(self, centrelines: Mapping[str, Centreline], sections: Mapping[str, tables.CHS]):
+        self.sections = sections
+        self.edges = {name: cl.edges() for name, cl in centrelines.items()}
+        self.samples = {
+            name: [np.array([tuple(e.position_at(t)) for t in np.linspace(0.0, 1.0, 9)]) for e in edges]
+            for name, edges in self.edges.items()
+        }
+        self.cache: dict[tuple[str, int], object] = {}
+
+    def near(self, name: str, p) -> object:
+        from build123d import Wire
+
+        d = [float(np.linalg.norm(smp - np.asarray(p), axis=1).min()) for smp in self.samples[name]]
+        k = int(np.argmin(d))
+        if (name, k) not in self.cache:
+            edges = self.edges[name]
+            piece = Wire(edges[max(k - 1, 0): k + 2])
+            self.cache[(name, k)] = sweep_tube(piece, self.sections[name], name=f"tube-{name} near bar")
+        return self.cache[(name, k)]
+
+
+def _tangent(rail: np.ndarray, p) -> np.ndarray:
+    i = int(np.argmin(np.linalg.norm(rail - np.asarray(p), axis=1)))
+    a, b = rail[max(i - 1, 0)], rail[min(i + 1, len(rail) - 1)]
+    return (b - a) / np.linalg.norm(b - a)
+
+
+def _branch_section(section: tables.CHS, tube_ods: tuple[float, float]) -> tables.CHS:
+    """``section``, or the largest real section not wider than MAX_BRANCH_RATIO of the tubes."""
+    limit = MAX_BRANCH_RATIO * min(tube_ods)
+    if section.od <= limit:
+        return section
+    fits = [c for c in tables.sections() if c.od <= limit]
+    if not fits:
+        raise InputError(f"no EN 10219 section is narrow enough ({limit:.1f} mm) to land on a {min(tube_ods):g} mm tube; "
+                         "raise [structure] edge_radius_mm")
+    return max(fits, key=lambda c: (c.od, -abs(c.wall - section.wall)))
+
+
+def _bar_parts(bars: list[Bar], section: tables.CHS, family: str, local: _LocalTubes, rails, drill: bool,
+               omitted: list, narrowed: set):
+    """Saddle-cut bars; a bar that would meet its tube too flat or too short to be a bar is
+    left out and listed in ``omitted`` (with why), never made badly."""
+    out = []
+    radii = {name: sec.radius for name, sec in local.sections.items()}
+    wanted = section
+    for b in bars:
+        section = _branch_section(wanted, (2 * radii[b.rails[0]], 2 * radii[b.rails[1]]))
+        if section is not wanted:
+            narrowed.add(f"{family} on {b.rails[0]}-{b.rails[1]}: {wanted.name} narrowed to {section.name} "
+                         f"(at most {MAX_BRANCH_RATIO:g} of the tube it lands on)")
+        axis = np.subtract(b.p1, b.p0)
+        length = float(np.linalg.norm(axis))
+        clear = length - radii[b.rails[0]] - radii[b.rails[1]]
+        if clear < MIN_BAR_CLEAR_OF_OD * section.od:
+            omitted.append(f"{b.id}: only {clear:.0f} mm between the tubes {b.rails[0]} and {b.rails[1]}")
+            continue
+        angles = [np.degrees(np.arccos(min(1.0, abs(float(np.dot(axis / length, _tangent(rails[r], q)))))))
+                  for r, q in zip(b.rails, (b.p0, b.p1))]
+        if min(angles) < MIN_BAR_ANGLE_DEG:
+            omitted.append(f"{b.id}: meets its tube at {min(angles):.0f} deg (< {MIN_BAR_ANGLE_DEG:g})")
+            continue
+        try:
+            ends = (local.near(b.rails[0], b.p0), local.near(b.rails[1], b.p1))
+            solid, cut = bar_between(b.p0, b.p1, section, ends_on=ends)
+        except FabError as exc:
+            omitted.append(f"{b.id}: {exc}")
+            continue
+        part = Part(b.id, family, MATERIAL_TUBE, solid, section.name, None,
+                    {"cut_length_mm": cut, "axis_length_mm": b.length, "mass_kg": mass_kg(solid.volume)}, COLOUR_BAR)
+        if drill and b.drill_points:
+            # holes across the bar, perpendicular to it and horizontal where possible
+            side = np.cross(axis, (0.0, 0.0, 1.0))
+            if np.linalg.norm(side) < 1e-6 * length:
+                side = np.cross(axis, (1.0, 0.0, 0.0))
+            part = drill_part(part, b.drill_points, tuple(side / np.linalg.norm(side)), ROPE_RING_HOLE_MM)
+        out.append(part)
+    return out
+
+
+def _rails(centrelines: Mapping[str, Centreline], labels) -> list[Rail]:
+    missing = [lb for lb in labels if lb not in centrelines]
+    if missing:
+        raise InputError(
+            f"the grid needs one continuous curve per marker, but {', '.join(missing)} is split by open gaps; "
+            "raise [clean] max_gap_s or choose a time range where the marker is seen"
+        )
+    return [Rail.from_points(lb, centrelines[lb].sample()) for lb in labels]
+
+
+def _footings(project: Project, centrelines, solids, sizes: Sizes, ground_z: float):
+    count = project.footings.count
+    rails = {name: cl.sample() for name, cl in centrelines.items()}
+    flat = [(float(p[i, 2]), name, i) for name, p in rails.items() for i in range(len(p))]
+    flat.sort()
+    low = flat[: max(LOW_POINTS_PER_FOOTING * count, 200)]
+    path = project.path_spec
+    from ..choreography import GroundPath
+
+    ground = GroundPath.through(path.points, closed=path.closed)
+    stations = ground.at((np.arange(count) + 0.5) / count * ground.length)
+    xy = np.array([rails[n][i, :2] for _, n, i in low])
+    tree = cKDTree(xy)
+    chosen: list[tuple[str, int]] = []
+    for st in stations:
+        _, order = tree.query(st, k=len(low))
+        for j in np.atleast_1d(order):
+            _, name, i = low[int(j)]
+            p = rails[name][i]
+            if all(n != name or np.linalg.norm(rails[n][k] - p) >= FOOTING_MIN_SPACING_MM for n, k in chosen):
+                chosen.append((name, i))
+                break
+    heights = [rails[n][i][2] - ground_z for n, i in chosen]
+    edge = sizes.edge_lower
+    design = FootingDesign.covering(heights, edge, name="footing")
+    parts = []
+    for k, (name, i) in enumerate(chosen, 1):
+        parts.extend(make_footing(design, tuple(rails[name][i]), ground_z, [solids[name]], id=f"footing-{k}"))
+    return parts, design
+
+
+def _surface(project: Project, combined_points: np.ndarray, ground_z_top: float):
+    s = project.surface
+    defaults = {layer.key: layer for layer in default_layers()}
+    thick = {"ewf": s.ewf_mm, "geotextile": s.geotextile_mm, "gravel": s.gravel_mm}
+    layers = [SurfaceLayer(k, defaults[k].material if k in defaults else k, t) for k, t in thick.items()]
+    from ..choreography import GroundPath
+
+    ground = GroundPath.through(project.path_spec.points, closed=project.path_spec.closed)
+    return protective_surface(ground.samples(), combined_points, margin=s.margin_mm, layers=layers, ground_z=ground_z_top), layers
+
+
+def build_climber(project: Project, *, cache: BuildCache | None = None, progress: Progress | None = None) -> ClimberBuild:
+    cache = cache if cache is not None else BuildCache()
+    progress = progress or Progress(enabled=False)
+    mkey = motion_key(project)
+    motion, hit = cache.store.get(mkey), mkey in cache.store
+    motion = progress.stage("motion: load, clean, place", lambda: cache.get(mkey, lambda: motion_stage(project))[0], cached=hit)
+    ckey = curve_key(project)
+    hit = ckey in cache.store
+    curves = progress.stage("curves: fit design curves", lambda: cache.get(ckey, lambda: curve_stage(project, motion))[0], cached=hit)
+    st = project.structure
+    sizes = sizes_for(st.edge_radius_mm, st.grip_diameter_mm)
+    tubes, caps, centrelines, solids = progress.stage(
+        "parts: edge tubes and caps", lambda: _tube_parts(curves, sizes, project.curves.bend_tol_mm))
+    omitted: list[str] = []
+    narrowed: set[str] = set()
+    samples = {name: cl.sample() for name, cl in centrelines.items()}
+    local = _LocalTubes(centrelines, {name: _edge_section(sizes, name) for name in centrelines})
+
+    def grids():
+        g_lo = ladder_grid("grid-lower", _rails(centrelines, GRID_LOWER), m=st.grid_m, n=st.grid_n, body="lower")
+        g_up = ladder_grid("grid-upper", _rails(centrelines, GRID_UPPER), m=st.grid_m, n=st.grid_n, body="upper")
+        s_lo = supports("support-lower", _rails(centrelines, SUPPORT_LOWER), divisions=st.support_divisions, body="lower")
+        s_up = supports("support-upper", _rails(centrelines, SUPPORT_UPPER), divisions=st.support_divisions, body="upper")
+        parts = (_bar_parts(list(g_lo.bars), sizes.grid_lower, "grid_bar", local, samples, True, omitted, narrowed)
+                 + _bar_parts(list(g_up.bars), sizes.grid_upper, "grid_bar", local, samples, True, omitted, narrowed)
+                 + _bar_parts(list(s_lo), sizes.bar_lower, "vertical_bar", local, samples, False, omitted, narrowed)
+                 + _bar_parts(list(s_up), sizes.bar_upper, "vertical_bar", local, samples, False, omitted, narrowed))
+        ropes = [Part(r.id, "rope", MATERIAL_ROPE, None, None, None,
+                      {"length_mm": r.length, "rope_rings": len(r.points)}) for g in (g_lo, g_up) for r in g.ropes]
+        return parts, ropes
+    bars, ropes = progress.stage("parts: grids, supports, ropes", grids)
+    depth = project.surface.ewf_mm + project.surface.geotextile_mm + project.surface.gravel_mm
+    footings, fdesign = progress.stage("parts: footings", lambda: _footings(project, centrelines, solids, sizes, -depth))
+    combined = motion.choreography.combined
+    pts = np.concatenate([cl.sample() for cl in centrelines.values()] + [combined.positions[combined.valid]])
+    surface, layers = progress.stage("parts: protective surface", lambda: _surface(project, pts, 0.0))
+    model = Model(
+        project.name,
+        tuple(tubes + caps + bars + ropes + footings + [surface]),
+        {
+            "recordings": ", ".join(motion.recordings),
+            "mode": project.path_spec.mode,
+            "edge_radius_mm": st.edge_radius_mm,
+            "edge_lower": sizes.edge_lower.name,
+            "edge_upper": sizes.edge_upper.name,
+            "footing_height_range_mm": "%.0f-%.0f" % fdesign.height_range(),
+            "notes": " | ".join(sizes.notes + tuple(sorted(narrowed))),
+            "omitted_bars": len(omitted),
+            "omitted": " | ".join(omitted),
+        },
+    )
+    progress.stage("check: every solid valid", model.check_valid)
+    return ClimberBuild(project, model, curves, centrelines, motion, sizes, tuple(omitted), dict(progress.times))

@@ -1,0 +1,140 @@
+"""Build stages shared by the designs, each a function of its inputs only, memoised by a
+BuildCache so that a rebuild after a change downstream (a tube size) reuses the motion and
+curve stages upstream of it."""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Hashable
+
+import numpy as np
+
+from ..choreography import Choreography, GroundPath, choreograph, mirror, scale
+from ..curves.fit import DesignCurve, fit
+from ..errors import FabError, InputError
+from ..motion import CleanParams, DESIGN_MARKERS, clean, load, trajectories
+from ..project import Project
+
+
+class Progress:
+    """Prints one line per stage with its time, to stderr (or nowhere)."""
+
+    def __init__(self, enabled: bool = True, stream=None):
+        self.enabled = enabled
+        self.stream = stream or sys.stderr
+        self.t0 = time.perf_counter()
+        self.times: dict[str, float] = {}
+
+    def stage(self, name: str, fn: Callable[[], Any], *, cached: bool = False):
+        t = time.perf_counter()
+        if self.enabled:
+            print(f"  {name} ...", end="", file=self.stream, flush=True)
+        out = fn()
+        dt = time.perf_counter() - t
+        self.times[name] = dt
+        if self.enabled:
+            print(f" {'reused' if cached else 'done'} ({dt:.1f} s)", file=self.stream, flush=True)
+        return out
+
+
+@dataclass
+class BuildCache:
+    """Results of the upstream stages, keyed by exactly the inputs they depend on."""
+
+    store: dict[Hashable, Any] = field(default_factory=dict)
+
+    def get(self, key: Hashable, make: Callable[[], Any]) -> tuple[Any, bool]:
+        if key in self.store:
+            return self.store[key], True
+        value = make()
+        self.store[key] = value
+        return value, False
+
+
+@dataclass(frozen=True, eq=False)
+class MotionStage:
+    choreography: Choreography
+    #: per design marker, the largest distance the low-pass filter moved it (mm), over all movements
+    filter_mm: dict[str, float]
+    recordings: tuple[str, ...]
+
+
+def motion_key(project: Project) -> Hashable:
+    return ("motion", tuple((m.file, m.start_s, m.stop_s, m.mirror, tuple(sorted(m.labels.items())))
+                            for m in project.motions),
+            project.clean, project.path_spec, project.curves.tol_mm, str(project.path))
+
+
+def motion_stage(project: Project) -> MotionStage:
+    """Load, select, clean, mirror, scale every movement; place them along the path."""
+    motions = []
+    filter_mm: dict[str, float] = {}
+    tol = project.curves.tol_mm
+    spec = project.clean
+    params = CleanParams(
+        max_gap_s=spec.max_gap_s,
+        cutoff_hz=spec.cutoff_hz,
+        filter_tol_mm=None if spec.cutoff_hz is not None else 0.5 * tol,
+        decimate=spec.decimate,
+    )
+    names = []
+    for m in project.motions:
+        path = project.recording(m)
+        if not path.is_file():
+            raise InputError(f"[[motion]] file {m.file!r}: recording {path} not found; fix the path (relative to the project file)")
+        motion = load(path, labels=m.labels)
+        if m.start_s is not None or m.stop_s is not None:
+            motion = motion.select(m.start_s, m.stop_s)
+        cleaned = clean(motion, params)
+        for r in cleaned.report.filter.markers if cleaned.report.filter else ():
+            filter_mm[r.label] = max(filter_mm.get(r.label, 0.0), r.max_mm)
+        placed = cleaned.motion
+        if m.mirror:
+            placed = mirror(placed)
+        placed = scale(placed, project.path_spec.scale)
+        motions.append(placed)
+        names.append(path.name)
+    p = project.path_spec
+    ground = GroundPath.through(p.points, closed=p.closed)
+    ch = choreograph(motions, ground, gap=p.gap_mm, mode=p.mode, timing=p.timing)  # type: ignore[arg-type]
+    return MotionStage(ch, filter_mm, tuple(names))
+
+
+def curve_key(project: Project) -> Hashable:
+    return ("curves", motion_key(project), project.curves.tol_mm, project.curves.r_min_mm)
+
+
+def curve_stage(project: Project, motion: MotionStage) -> dict[str, DesignCurve]:
+    """One design curve per design marker and continuous piece of its path: within the curve
+    tolerance of the movement (what the filter already spent is deducted), never tighter than
+    r_min."""
+    tol = project.curves.tol_mm
+    combined = motion.choreography.combined
+    pieces = trajectories(combined, DESIGN_MARKERS)
+    out: dict[str, DesignCurve] = {}
+    for label in DESIGN_MARKERS:
+        spent = motion.filter_mm.get(label, 0.0)
+        budget = tol - spent
+        if budget < 0.1 * tol:
+            raise InputError(
+                f"marker {label}: the low-pass filter moved it {spent:.1f} mm, which leaves too little of "
+                f"[curves] tol_mm = {tol:g} for the curve; raise tol_mm, raise [clean] cutoff_hz, "
+                "or leave cutoff_hz out to let fabkernel choose it per marker"
+            )
+        runs = pieces[label]
+        for k, run in enumerate(runs, 1):
+            name = label if len(runs) == 1 else f"{label}-{k}"
+            try:
+                out[name] = fit(run.points, tol=budget, r_min=project.curves.r_min_mm, name=name)
+            except FabError as exc:
+                raise type(exc)(f"design curve {name}: {exc}") from None
+    return out
+
+
+def lowest_points(points: dict[str, np.ndarray], count: int) -> list[tuple[str, int]]:
+    """(curve, index) of the ``count`` lowest samples over all curves, lowest first."""
+    flat = [(float(p[i, 2]), name, i) for name, p in points.items() for i in range(len(p))]
+    flat.sort()
+    return [(name, i) for _, name, i in flat[:count]]
