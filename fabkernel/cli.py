@@ -88,6 +88,38 @@ def _inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _build(args: argparse.Namespace) -> int:
+    import time
+
+    from .designs.climber import build_climber
+    from .designs.stages import Progress
+    from .export import write_all
+    from .project import load_project
+
+    t0 = time.perf_counter()
+    project = load_project(args.project)
+    progress = Progress(enabled=not args.quiet)
+    if not args.quiet:
+        print(f"fabkernel build {args.project} -> {args.output}", file=sys.stderr)
+    build = build_climber(project, progress=progress)
+    model = build.model
+    files = progress.stage("export: STEP, BOM, bender tables" + ("" if args.no_preview else ", preview"),
+                           lambda: write_all(model, args.output, preview=not args.no_preview))
+    solids = len(model.solids)
+    print(f"{project.name}: {len(model)} parts, {solids} solids "
+          f"({', '.join(f'{len(model.family(f))} {f}' for f in model.families)})")
+    for note in filter(None, str(model.meta.get("notes", "")).split(" | ")):
+        print(f"  note: {note}")
+    if build.omitted:
+        print(f"  {len(build.omitted)} bars left out (listed in bom.json meta):")
+        for why in build.omitted:
+            print(f"    - {why}")
+    for key, path in files.items():
+        print(f"  {key}: {path}")
+    print(f"done in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="fabkernel", description="From motion-capture recordings of dance to fabrication data.")
     p.add_argument("--version", action="version", version=f"fabkernel {__version__}")
@@ -105,6 +137,12 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--max-gap", type=float, default=0.5, help="fill gaps up to this many seconds (default 0.5)")
     i.add_argument("--json", action="store_true", help="print the report as JSON")
     i.set_defaults(run=_inspect)
+    b = sub.add_parser("build", help="a project file -> STEP assembly, BOM, bender tables and a preview")
+    b.add_argument("project", help="the project file (TOML), e.g. examples/climber.toml")
+    b.add_argument("-o", "--output", default="out", help="output folder, replaced as a whole on success (default: out)")
+    b.add_argument("--no-preview", action="store_true", help="skip the rendered preview.png")
+    b.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    b.set_defaults(run=_build)
     return p
 
 

@@ -25,7 +25,10 @@ from .bom import (
 from .preview import render_preview, vtk_available
 from .step import count_solids, read_step, step_length_units, to_assembly, write_step
 
+from .bender import write_bender_tables  # noqa: E402
+
 __all__ = [
+    "write_bender_tables",
     "atomic_dir",
     "atomic_open",
     "atomic_path",
@@ -50,12 +53,20 @@ __all__ = [
 ]
 
 
-def write_all(model: Model, out_dir: str | os.PathLike, *, preview: bool = True, size=(1600, 1000)) -> dict[str, Path]:
+def write_all(
+    model: Model,
+    out_dir: str | os.PathLike,
+    *,
+    preview: bool = True,
+    size=(1600, 1000),
+    bender: bool = True,
+) -> dict[str, Path]:
     """Write ``model.step``, ``bom.csv``, ``bom_totals.csv``, ``bom.json`` (and ``preview.png``)
     into ``out_dir``, replacing the folder as a whole only if every file was written.
 
     Returns the final path of each file, keyed ``step``, ``bom_csv``, ``bom_totals_csv``,
-    ``bom_json`` and ``preview``.
+    ``bom_json``, ``preview`` and, when the model has bent tubes, ``bender`` (a folder of
+    one LRA table per tube plus ``bender_summary.csv``).
     """
     out = Path(out_dir)
     names = {
@@ -71,6 +82,9 @@ def write_all(model: Model, out_dir: str | os.PathLike, *, preview: bool = True,
         write_bom_csv(model, tmp / names["bom_csv"])
         write_bom_totals_csv(model, tmp / names["bom_totals_csv"])
         write_bom_json(model, tmp / names["bom_json"])
+        if bender and any("bend_table" in p.fabrication for p in model):
+            write_bender_tables(model, tmp / "bender")
+            names["bender"] = "bender"
         if preview:
             render_preview(model, tmp / names["preview"], size=size)
     return {key: out / name for key, name in names.items()}

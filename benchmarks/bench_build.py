@@ -1,0 +1,56 @@
+"""The climber build: cold (nothing cached), then a rebuild after changing only the edge radius,
+which reuses the motion and curve stages. Targets: cold under 60 s on this 2-core machine,
+rebuild under half the cold time. The baseline is the cold build in the same process.
+
+Run: python benchmarks/bench_build.py [--export]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import resource
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+from fabkernel.designs.climber import build_climber
+from fabkernel.designs.stages import BuildCache, Progress
+from fabkernel.project import load_project
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "climber.toml"
+
+
+def main() -> None:
+    export = "--export" in sys.argv
+    project = load_project(EXAMPLE)
+    cache = BuildCache()
+    tracemalloc.start()
+    t = time.perf_counter()
+    cold = build_climber(project, cache=cache, progress=Progress())
+    if export:
+        from fabkernel.export import write_all
+
+        with tempfile.TemporaryDirectory() as tmp:
+            write_all(cold.model, Path(tmp) / "out")
+    t_cold = time.perf_counter() - t
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    changed = dataclasses.replace(project, structure=dataclasses.replace(project.structure, edge_radius_mm=45.0))
+    t = time.perf_counter()
+    warm = build_climber(changed, cache=cache, progress=Progress())
+    t_warm = time.perf_counter() - t
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"\n{'run':<44}{'s':>8}{'ratio':>8}  parts")
+    print(f"{'baseline: cold build' + (' + export' if export else ''):<44}{t_cold:>8.1f}{1.0:>8.2f}  {len(cold.model)}")
+    print(f"{'rebuild, edge radius 40 -> 45 mm':<44}{t_warm:>8.1f}{t_warm / t_cold:>8.2f}  {len(warm.model)}")
+    print(f"cold target < 60 s: {'met' if t_cold < 60 else 'MISSED'}; rebuild target < 0.5 x cold: "
+          f"{'met' if t_warm < 0.5 * t_cold else 'MISSED'}")
+    print(f"peak Python heap {peak / 2**20:.0f} MiB (tracemalloc, cold build); process max RSS {rss:.0f} MiB")
+    for stage, dt in warm.timings.items():
+        print(f"  rebuild {stage:<40}{dt:>7.1f} s")
+
+
+if __name__ == "__main__":
+    main()

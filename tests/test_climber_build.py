@@ -1,0 +1,133 @@
+"""The climber end to end: `fabkernel build examples/climber.toml` writes every output, and
+the outputs agree with each other and with the model (one build, many checks)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fabkernel.cli import main
+from fabkernel.errors import FabError
+from fabkernel.export import read_step
+from fabkernel.project import load_project, project_from_dict
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "climber.toml"
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    from fabkernel.designs.climber import build_climber
+
+    out = tmp_path_factory.mktemp("climber") / "out"
+    project = load_project(EXAMPLE)
+    build = build_climber(project)
+    from fabkernel.export import write_all
+
+    files = write_all(build.model, out)
+    return build, out, files
+
+
+def test_all_outputs_written(built):
+    _, out, files = built
+    for name in ("model.step", "bom.csv", "bom_totals.csv", "bom.json", "preview.png", "bender/bender_summary.csv"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]  # no temp folders left
+
+
+def test_step_matches_model_and_bom(built):
+    build, out, _ = built
+    model = build.model
+    shapes = read_step(out / "model.step")
+    solids = {name: s for name, s in shapes if type(s).__name__ == "Solid"}
+    bom = json.loads((out / "bom.json").read_text())
+    assert bom["solids"] == len(model.solids) == len(solids)
+    assert set(solids) == {p.id for p in model.solids}
+    for p in model.solids:
+        assert solids[p.id].Volume() == pytest.approx(p.shape.volume, rel=1e-6)
+    with open(out / "bom.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == len(model)
+    assert sum(1 for r in rows if r["family"] == "edge_tube") == len(model.family("edge_tube"))
+
+
+def test_counts_follow_the_design_rules(built):
+    build, _, _ = built
+    m = build.model
+    st = build.project.structure
+    tubes = m.family("edge_tube")
+    assert len(tubes) == len(build.curves) == 14
+    assert len(m.family("cap")) == 2 * len(tubes)  # both open ends of every edge tube
+    for bar in m.family("grid_bar"):
+        assert bar.quantities["hole_count"] == st.grid_n
+    assert len(m.family("rope")) == 2 * 3 * st.grid_n  # two grids of three bays
+    plates = m.family("footing_plate")
+    assert 2 <= len(plates) <= build.project.footings.count
+    assert len(m.family("footing_ring")) == len(plates) == len(m.family("footing_post"))
+    lo, hi = (float(x) for x in m.meta["footing_height_range_mm"].split("-"))
+    for post in m.family("footing_post"):
+        assert lo <= post.quantities["height_mm"] <= hi
+    # every bar planned is either made or listed as left out, with its reason
+    planned = 2 * 3 * (st.grid_m - 1) + 2 * 3 * (st.support_divisions - 1)
+    made = len(m.family("grid_bar")) + len(m.family("vertical_bar"))
+    assert made + len(build.omitted) == planned
+    assert made >= 0.75 * planned
+
+
+def test_sections_follow_the_ratio_table(built):
+    build, _, _ = built
+    sizes = build.sizes
+    assert sizes.edge_lower.od == 76.1 and sizes.edge_upper.od == 42.4  # 2 x 40 and 2 x 20 snapped
+    for bar in build.model.family("grid_bar"):
+        od = float(bar.section.split("x")[0])
+        assert 24.0 <= od <= 39.0  # hand-gripping range
+
+
+def test_tubes_follow_their_design_curves(built):
+    build, _, _ = built
+    tol = build.project.curves.bend_tol_mm
+    for name, cl in build.centrelines.items():
+        assert cl.deviation.max <= tol + 1e-9
+        design = build.curves[name].sample(2000)
+        from scipy.spatial import cKDTree
+
+        d, _ = cKDTree(cl.sample(5.0)).query(design)
+        assert d.max() <= tol + 5.0  # sampled at 5 mm: chord error below that
+
+
+def test_bender_tables_round_trip(built):
+    build, out, _ = built
+    for part in build.model.family("edge_tube"):
+        table = part.fabrication["bend_table"]
+        name = part.id.removeprefix("tube-")
+        assert np.allclose(table.to_ips(), build.centrelines[name].ips, atol=1e-6)
+        with open(out / "bender" / f"{part.id}.csv") as fh:
+            rows = [r for r in csv.reader(fh) if r and not r[0].startswith("#")]
+        assert len(rows) == 1 + part.quantities["bends"] + 1  # header, bends, final straight
+
+
+def test_preview_is_a_picture(built):
+    import matplotlib.image as mpimg
+
+    _, out, _ = built
+    img = mpimg.imread(out / "preview.png")
+    assert img.shape[:2] == (1000, 1600) and img[..., :3].std() > 0.02
+
+
+def test_bad_project_leaves_nothing(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(EXAMPLE.read_text().replace('file = "sample"', 'file = "missing.c3d"'))
+    out = tmp_path / "out"
+    assert main(["build", str(bad), "-o", str(out), "-q"]) == 2
+    assert not out.exists()
+    with pytest.raises(FabError, match="unknown marker|not a marker"):
+        project = project_from_dict({"motion": [{"file": "sample", "labels": {"Male:LHEE": "NOSE"}}],
+                                     "path": {"points": [[0, 0], [5000, 0]]}})
+        from fabkernel.designs.climber import build_climber
+
+        build_climber(project)
