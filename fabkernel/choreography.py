@@ -13,9 +13,10 @@
   room for smooth transitions.
 * ``scale`` and ``mirror`` prepare a movement before it is placed.
 
-Timing: by default frame *i* lands on the new path at the same fraction of arc length it had
-along the original path (the movement keeps its pace); ``timing="equal"`` divides both paths
-into equal steps per frame, as the thesis's Grasshopper definition did.
+Timing: by default (``timing="equal"``, the thesis's method) both paths are divided into equal
+steps, one per frame, and frame *i* moves from step *i* of its own path to step *i* of the new
+one. With ``timing="arc"`` frame *i* lands on the new path at the same fraction of arc length
+it had along its own path: the movement keeps its pace, and a long stillness stays in one place.
 """
 
 from __future__ import annotations
@@ -161,7 +162,7 @@ def place(
     mode: Mode = "translate",
     start: float = 0.0,
     stop: float | None = None,
-    timing: Timing = "arc",
+    timing: Timing = "equal",
 ) -> Motion:
     """Map ``motion`` onto the stretch [start, stop] (mm of arc length) of ``path``."""
     _check(mode, timing)
@@ -273,7 +274,7 @@ def choreograph(
     *,
     gap: float = 0.0,
     mode: Mode = "translate",
-    timing: Timing = "arc",
+    timing: Timing = "equal",
 ) -> Choreography:
     """Place ``motions`` one after another along ``path``, each on an equal stretch, ``gap`` mm apart."""
     _check(mode, timing)

@@ -58,7 +58,7 @@ class PathSpec:
     points: tuple[tuple[float, float], ...]
     closed: bool = False
     mode: str = "translate"
-    timing: str = "arc"
+    timing: str = "equal"
     gap_mm: float = 1000.0
     scale: float = 1.0
 

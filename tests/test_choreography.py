@@ -34,7 +34,7 @@ def test_ground_path_lengths():
 
 def test_translate_keeps_heights_and_puts_c7_on_the_path(jump):
     path = GroundPath.through([(0, 0), (3000, 2500), (7000, 2000)])
-    placed = place(jump, path)
+    placed = place(jump, path, timing="arc")
     assert np.array_equal(placed.positions[..., 2], jump.positions[..., 2])  # z untouched
     c7 = placed.marker("C7")[:, :2]
     assert _distance_to_path(path, c7).max() < 1.0

@@ -32,7 +32,7 @@ from ..curves.fit import DesignCurve
 from ..details.holes import drill_part
 from ..details.saddle import bar_between
 from ..errors import FabError, InputError
-from ..forms import Bar, Rail, ladder_grid, supports
+from ..forms import Rail, ladder_grid, supports
 from ..model import Model, Part
 from ..parts import mass_kg
 from ..parts.cap import make_cap
@@ -41,7 +41,16 @@ from ..parts.surface import SurfaceLayer, default_layers, protective_surface
 from ..parts.tube import sweep_tube
 from ..project import Project
 from ..project import parameter_ranges
-from .stages import BuildCache, MotionStage, Progress, curve_key, curve_stage, motion_key, motion_stage
+from .stages import (
+    BuildCache,
+    MotionStage,
+    Progress,
+    curve_key,
+    curve_stage,
+    motion_key,
+    motion_stage,
+    parallel_map,
+)
 
 #: rails of the two climbing grids and the two sides with supports only (thesis 4.2.2)
 GRID_LOWER = ("RHEE", "RKNE", "RFWT", "RSHO")  # right lower body
@@ -54,9 +63,9 @@ MATERIAL_TUBE = "steel S235JRH (EN 10219)"
 MATERIAL_ROPE = "polyester rope 16 mm, rope rings"
 #: holes drilled through the grid bars for the rope rings (a 6 mm ring wire with play)
 ROPE_RING_HOLE_MM = 10.0
-#: the lowest samples of the tube axes considered as support points, per footing asked for
-#: (the thesis sorted 200 points for a handful of supports)
-LOW_POINTS_PER_FOOTING = 40
+#: share of the tube-axis samples, lowest first, that are candidate support points (the thesis
+#: sorted the lowest 200 of its points for a handful of supports)
+LOW_POINT_SHARE = 0.10
 #: two footings on one tube stand at least this far apart along it (mm)
 FOOTING_MIN_SPACING_MM = 600.0
 
@@ -123,16 +132,25 @@ def _edge_section(sizes: Sizes, curve_name: str) -> tables.CHS:
     return sizes.edge_lower if curve_name.split("-")[0] in LOWER_BODY else sizes.edge_upper
 
 
+def _bend_and_sweep(job):
+    """One edge tube: its line-arc centreline and swept solid (runs in a worker process)."""
+    name, edge, sec, bend_tol = job
+    pid = f"tube-{name}"
+    try:
+        cl = line_arc_centreline(edge, section=sec, tol_bend=bend_tol)
+        return cl, sweep_tube(cl, sec, name=pid)
+    except FabError as exc:
+        return type(exc)(f"edge tube {pid} ({sec.name}): {exc}")
+
+
 def _tube_parts(curves, sizes: Sizes, bend_tol: float):
     tubes, caps, centrelines, solids = [], [], {}, {}
-    for name, dc in curves.items():
-        sec = _edge_section(sizes, name)
+    jobs = [(name, dc.edge, _edge_section(sizes, name), bend_tol) for name, dc in curves.items()]
+    for (name, _, sec, _), result in zip(jobs, parallel_map(_bend_and_sweep, jobs)):
+        if isinstance(result, Exception):
+            raise result
+        cl, solid = result
         pid = f"tube-{name}"
-        try:
-            cl = line_arc_centreline(dc.edge, section=sec, tol_bend=bend_tol)
-            solid = sweep_tube(cl, sec, name=pid)
-        except FabError as exc:
-            raise type(exc)(f"edge tube {pid} ({sec.name}): {exc}") from None
         table = cl.bend_table()
         centrelines[name] = cl
         solids[name] = solid
@@ -208,35 +226,33 @@ def _branch_section(section: tables.CHS, tube_ods: tuple[float, float]) -> table
     return max(fits, key=lambda c: (c.od, -abs(c.wall - section.wall)))
 
 
-def _bar_parts(bars: list[Bar], section: tables.CHS, family: str, local: _LocalTubes, rails, drill: bool,
-               omitted: list, narrowed: set):
-    """Saddle-cut bars; a bar that would meet its tube too flat or too short to be a bar is
-    left out and listed in ``omitted`` (with why), never made badly."""
-    out = []
+#: the tubes the bars of the build under way land on; set before the bar workers fork
+_BAR_CONTEXT: dict[str, object] = {}
+
+
+def _make_bar(job):
+    """One bar (runs in a worker process): ('bar', Part, note) or ('omit', reason)."""
+    b, wanted, family, drill = job
+    local: _LocalTubes = _BAR_CONTEXT["local"]  # type: ignore[assignment]
+    rails = _BAR_CONTEXT["rails"]
     radii = {name: sec.radius for name, sec in local.sections.items()}
-    wanted = section
-    for b in bars:
-        section = _branch_section(wanted, (2 * radii[b.rails[0]], 2 * radii[b.rails[1]]))
-        if section is not wanted:
-            narrowed.add(f"{family} on {b.rails[0]}-{b.rails[1]}: {wanted.name} narrowed to {section.name} "
-                         f"(at most {MAX_BRANCH_RATIO:g} of the tube it lands on)")
-        axis = np.subtract(b.p1, b.p0)
-        length = float(np.linalg.norm(axis))
-        clear = length - radii[b.rails[0]] - radii[b.rails[1]]
-        if clear < MIN_BAR_CLEAR_OF_OD * section.od:
-            omitted.append(f"{b.id}: only {clear:.0f} mm between the tubes {b.rails[0]} and {b.rails[1]}")
-            continue
-        angles = [np.degrees(np.arccos(min(1.0, abs(float(np.dot(axis / length, _tangent(rails[r], q)))))))
-                  for r, q in zip(b.rails, (b.p0, b.p1))]
-        if min(angles) < MIN_BAR_ANGLE_DEG:
-            omitted.append(f"{b.id}: meets its tube at {min(angles):.0f} deg (< {MIN_BAR_ANGLE_DEG:g})")
-            continue
-        try:
-            ends = (local.near(b.rails[0], b.p0), local.near(b.rails[1], b.p1))
-            solid, cut = bar_between(b.p0, b.p1, section, ends_on=ends)
-        except FabError as exc:
-            omitted.append(f"{b.id}: {exc}")
-            continue
+    section = _branch_section(wanted, (2 * radii[b.rails[0]], 2 * radii[b.rails[1]]))
+    note = None
+    if section is not wanted:
+        note = (f"{family} on {b.rails[0]}-{b.rails[1]}: {wanted.name} narrowed to {section.name} "
+                f"(at most {MAX_BRANCH_RATIO:g} of the tube it lands on)")
+    axis = np.subtract(b.p1, b.p0)
+    length = float(np.linalg.norm(axis))
+    clear = length - radii[b.rails[0]] - radii[b.rails[1]]
+    if clear < MIN_BAR_CLEAR_OF_OD * section.od:
+        return ("omit", f"{b.id}: only {clear:.0f} mm between the tubes {b.rails[0]} and {b.rails[1]}")
+    angles = [np.degrees(np.arccos(min(1.0, abs(float(np.dot(axis / length, _tangent(rails[r], q)))))))
+              for r, q in zip(b.rails, (b.p0, b.p1))]
+    if min(angles) < MIN_BAR_ANGLE_DEG:
+        return ("omit", f"{b.id}: meets its tube at {min(angles):.0f} deg (< {MIN_BAR_ANGLE_DEG:g})")
+    try:
+        ends = (local.near(b.rails[0], b.p0), local.near(b.rails[1], b.p1))
+        solid, cut = bar_between(b.p0, b.p1, section, ends_on=ends)
         part = Part(b.id, family, MATERIAL_TUBE, solid, section.name, None,
                     {"cut_length_mm": cut, "axis_length_mm": b.length, "mass_kg": mass_kg(solid.volume)}, COLOUR_BAR)
         if drill and b.drill_points:
@@ -245,7 +261,28 @@ def _bar_parts(bars: list[Bar], section: tables.CHS, family: str, local: _LocalT
             if np.linalg.norm(side) < 1e-6 * length:
                 side = np.cross(axis, (1.0, 0.0, 0.0))
             part = drill_part(part, b.drill_points, tuple(side / np.linalg.norm(side)), ROPE_RING_HOLE_MM)
-        out.append(part)
+    except FabError as exc:
+        return ("omit", f"{b.id}: {exc}")
+    return ("bar", part, note)
+
+
+def _bar_parts(jobs, local: "_LocalTubes", rails, omitted: list, narrowed: set) -> list[Part]:
+    """Saddle-cut bars, made in parallel. A bar that would meet its tube too flat, too short to
+    be a bar, or that the kernel cannot make is left out and listed in ``omitted`` with why --
+    never made badly, never dropped silently."""
+    _BAR_CONTEXT.update(local=local, rails=rails)
+    try:
+        results = parallel_map(_make_bar, jobs)
+    finally:
+        _BAR_CONTEXT.clear()
+    out = []
+    for r in results:
+        if r[0] == "omit":
+            omitted.append(r[1])
+            continue
+        out.append(r[1])
+        if r[2]:
+            narrowed.add(r[2])
     return out
 
 
@@ -264,7 +301,7 @@ def _footings(project: Project, centrelines, solids, sizes: Sizes, ground_z: flo
     rails = {name: cl.sample() for name, cl in centrelines.items()}
     flat = [(float(p[i, 2]), name, i) for name, p in rails.items() for i in range(len(p))]
     flat.sort()
-    low = flat[: max(LOW_POINTS_PER_FOOTING * count, 200)]
+    low = flat[: max(int(LOW_POINT_SHARE * len(flat)), 200)]
     path = project.path_spec
     from ..choreography import GroundPath
 
@@ -324,10 +361,11 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
         g_up = ladder_grid("grid-upper", _rails(centrelines, GRID_UPPER), m=st.grid_m, n=st.grid_n, body="upper")
         s_lo = supports("support-lower", _rails(centrelines, SUPPORT_LOWER), divisions=st.support_divisions, body="lower")
         s_up = supports("support-upper", _rails(centrelines, SUPPORT_UPPER), divisions=st.support_divisions, body="upper")
-        parts = (_bar_parts(list(g_lo.bars), sizes.grid_lower, "grid_bar", local, samples, True, omitted, narrowed)
-                 + _bar_parts(list(g_up.bars), sizes.grid_upper, "grid_bar", local, samples, True, omitted, narrowed)
-                 + _bar_parts(list(s_lo), sizes.bar_lower, "vertical_bar", local, samples, False, omitted, narrowed)
-                 + _bar_parts(list(s_up), sizes.bar_upper, "vertical_bar", local, samples, False, omitted, narrowed))
+        jobs = ([(b, sizes.grid_lower, "grid_bar", True) for b in g_lo.bars]
+                + [(b, sizes.grid_upper, "grid_bar", True) for b in g_up.bars]
+                + [(b, sizes.bar_lower, "vertical_bar", False) for b in s_lo]
+                + [(b, sizes.bar_upper, "vertical_bar", False) for b in s_up])
+        parts = _bar_parts(jobs, local, samples, omitted, narrowed)
         ropes = [Part(r.id, "rope", MATERIAL_ROPE, None, None, None,
                       {"length_mm": r.length, "rope_rings": len(r.points)}) for g in (g_lo, g_up) for r in g.ropes]
         return parts, ropes

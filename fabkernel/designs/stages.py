@@ -18,6 +18,22 @@ from ..motion import CleanParams, DESIGN_MARKERS, clean, load, trajectories
 from ..project import Project
 
 
+def parallel_map(fn: Callable, items: list, workers: int | None = None) -> list:
+    """``[fn(x) for x in items]`` on up to ``workers`` forked processes (default: the machine's
+    cores). The kernel work of one part does not depend on another's, and OCC releases no GIL,
+    so processes are the way to use both cores. Results come back pickled (build123d shapes
+    pickle through BRep). Falls back to a plain loop where fork is unavailable."""
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    workers = workers or os.cpu_count() or 1
+    if workers <= 1 or len(items) <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+        return [fn(x) for x in items]
+    with ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=multiprocessing.get_context("fork")) as pool:
+        return list(pool.map(fn, items, chunksize=1))
+
+
 class Progress:
     """Prints one line per stage with its time, to stderr (or nowhere)."""
 
