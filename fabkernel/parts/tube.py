@@ -1,0 +1,147 @@
+"""Tubes: a circular hollow section swept along a centreline, as a checked build123d Solid.
+
+The annulus (outside radius OD/2, inside OD/2 - wall) is placed at the start of the path,
+square to its tangent, and swept with ``BRepOffsetAPI_MakePipe`` in corrected-Frenet mode. For a
+circle the frame mode does not change the surface; corrected Frenet keeps the frame from
+flipping on straights (where Frenet is undefined). Along line-arc centrelines OCC recognises
+the special cases, so the faces are exact cylinders and tori.
+"""
+
+from __future__ import annotations
+
+import math
+
+from fabkernel import tables
+from fabkernel.errors import GeometryError, InputError
+
+#: A path shorter than this (mm) cannot carry a tube.
+MIN_PATH_MM = 1e-3
+#: The path's radius must exceed the tube's outside radius by this fraction: at equality the
+#: inner skin of a bend degenerates to a point (spindle torus). BRepCheck does not see this.
+SELF_TOUCH_MARGIN = 1e-6
+#: Curvature of non-circular path edges is sampled at this many parameters per edge.
+CURVATURE_SAMPLES = 64
+
+
+def _tightest_radius(wire) -> tuple[float, str]:
+    """Smallest bend radius along the wire (mm) and where it is."""
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.BRepLProp import BRepLProp_CLProps
+    from OCP.GeomAbs import GeomAbs_Circle, GeomAbs_Line
+
+    best, where = math.inf, "-"
+    for k, e in enumerate(wire.edges()):
+        ad = BRepAdaptor_Curve(e.wrapped)
+        kind = ad.GetType()
+        if kind == GeomAbs_Line:
+            continue
+        if kind == GeomAbs_Circle:
+            rad = ad.Circle().Radius()
+            if rad < best:
+                best, where = rad, f"edge {k}"
+            continue
+        props = BRepLProp_CLProps(ad, 2, 1e-9)
+        u0, u1 = ad.FirstParameter(), ad.LastParameter()
+        for i in range(CURVATURE_SAMPLES + 1):
+            u = u0 + (u1 - u0) * i / CURVATURE_SAMPLES
+            props.SetParameter(u)
+            c = props.Curvature()
+            if c > 0 and 1.0 / c < best:
+                best, where = 1.0 / c, f"edge {k}"
+    return best, where
+
+
+def _as_wire(path):
+    from build123d import Edge, Wire
+
+    if hasattr(path, "wire") and not hasattr(path, "wrapped"):
+        path = path.wire  # a Centreline or ArcChain
+    if isinstance(path, Edge):
+        return Wire([path])
+    if isinstance(path, Wire):
+        return path
+    if hasattr(path, "wrapped"):
+        wires = path.wires() if hasattr(path, "wires") else []
+        if len(wires) == 1:
+            return wires[0]
+    raise InputError(f"tube path must be a build123d Edge, Wire, Centreline or ArcChain, got {type(path).__name__}")
+
+
+def _section(section, od, wall) -> tuple[str, float, float]:
+    if section is not None:
+        if isinstance(section, (str, tables.CHS)):
+            s = tables.chs(section)
+            return s.name, s.od, s.wall
+        raise InputError(f"section {section!r} must be a name such as '42.4x3.2' or a CHS")
+    if od is None or wall is None:
+        raise InputError("give the tube as section='42.4x3.2' or as od= and wall= (mm)")
+    od, wall = float(od), float(wall)
+    if not (math.isfinite(od) and od > 0):
+        raise InputError(f"tube od {od!r} must be a positive number of mm")
+    if not (math.isfinite(wall) and 0 < wall < od / 2):
+        raise InputError(f"tube wall {wall!r} must be > 0 and < od/2 = {od / 2:g} mm")
+    return f"{od:g}x{wall:g}", od, wall
+
+
+def sweep_tube(path, section=None, *, od: float | None = None, wall: float | None = None, name: str | None = None):
+    """Hollow tube of ``section`` (``"42.4x3.2"`` / :class:`~fabkernel.tables.CHS`, or ``od`` and
+    ``wall`` in mm) swept along ``path`` (Edge, Wire, Centreline or ArcChain).
+
+    Returns a build123d Solid that passed ``BRepCheck_Analyzer``; otherwise raises
+    :class:`GeometryError` naming the tube and what to change.
+    """
+    from build123d import Face, Plane, Shape, Solid, Wire
+    from OCP.BRepCheck import BRepCheck_Analyzer
+    from OCP.BRepOffsetAPI import BRepOffsetAPI_MakePipe
+    from OCP.GeomFill import GeomFill_IsCorrectedFrenet
+
+    label, od, wall = _section(section, od, wall)
+    label = f"tube {name + ' ' if name else ''}{label}"
+    wire = _as_wire(path)
+    length = wire.length
+    if not math.isfinite(length) or length < MIN_PATH_MM:
+        raise InputError(f"{label}: path length {length!r} mm is too short; give a path of positive length")
+    tightest, where = _tightest_radius(wire)
+    if tightest <= od / 2.0 * (1.0 + SELF_TOUCH_MARGIN):
+        raise GeometryError(
+            f"{label}: path bends with radius {tightest:.1f} mm at {where}, not more than the tube radius "
+            f"{od / 2:g} mm, so the tube would cut itself; use a larger CLR / r_min or a smaller OD"
+        )
+    start = wire.position_at(0.0)
+    tangent = wire.tangent_at(0.0)
+    plane = Plane(origin=start, z_dir=tangent)
+    ro, ri = od / 2.0, od / 2.0 - wall
+    try:
+        outer = Wire.make_circle(ro, plane)
+        inner = Wire.make_circle(ri, plane)
+        face = Face(outer, [inner])
+        mp = BRepOffsetAPI_MakePipe(wire.wrapped, face.wrapped, GeomFill_IsCorrectedFrenet, False)
+        mp.Build()
+        ok = mp.IsDone()
+    except Exception as exc:  # OCC raises Standard_Failure subclasses
+        raise GeometryError(
+            f"{label}: sweep failed along a {length:.0f} mm path ({exc}); use a larger CLR / r_min or a smaller OD"
+        ) from exc
+    if not ok:
+        raise GeometryError(f"{label}: sweep failed along a {length:.0f} mm path; use a larger CLR / r_min or a smaller OD")
+    shape = Shape.cast(mp.Shape())
+    solids = shape.solids() if not isinstance(shape, Solid) else [shape]
+    if len(solids) != 1:
+        raise GeometryError(f"{label}: sweep gave {len(solids)} solids, expected 1; use a larger CLR / r_min or a smaller OD")
+    solid = solids[0]
+    if not BRepCheck_Analyzer(solid.wrapped).IsValid():
+        raise GeometryError(
+            f"{label}: swept solid fails BRepCheck (self-intersection or a bend tighter than the tube); "
+            "use a larger CLR / r_min or a smaller OD"
+        )
+    vol = solid.volume
+    expect = math.pi * (ro * ro - ri * ri) * length
+    if not (vol > 0 and abs(vol - expect) <= 0.05 * expect):
+        raise GeometryError(
+            f"{label}: swept solid has volume {vol:.0f} mm3, expected about {expect:.0f}; "
+            "use a larger CLR / r_min or a smaller OD"
+        )
+    return solid
+
+
+__all__ = ["sweep_tube"]

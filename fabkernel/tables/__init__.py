@@ -1,0 +1,202 @@
+"""Layer-0 data tables: EN 10219 circular hollow sections and the bending dies a shop has.
+
+The section table lives in ``en10219_chs.csv`` next to this file. It is read once, on first
+use, into immutable :class:`CHS` records. Look a section up by name (``chs("42.4x3.2")``) or by
+size (``chs(42.4, 3.2)``); :func:`snap` gives the nearest real section to a wanted diameter.
+
+Bending defaults are derived from the outside diameter:
+
+* centreline radius (CLR) of the default die: :data:`DEFAULT_CLR_FACTOR` x OD;
+* shortest straight between two bends (the clamp die must hold it): :data:`CLAMP_FACTOR` x OD;
+* the dies a shop has: :data:`ALLOWED_CLR_FACTORS` x OD. **Assumption**: a rotary-draw shop
+  stocks dies of 2, 2.5, 3, 4 and 5 x OD for every tube it bends; a CLR outside that list is
+  rejected by :func:`check_clr`.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from functools import cache
+from importlib import resources
+from types import MappingProxyType
+from typing import Mapping
+
+from fabkernel.errors import InputError
+
+#: Steel density used for the mass column (kg/m3), as stated in the CSV's source line.
+STEEL_DENSITY_KG_M3 = 7850.0
+
+#: Default die: CLR = 3 x OD, the usual compromise between wall thinning and a tight bend.
+DEFAULT_CLR_FACTOR = 3.0
+
+#: Shortest straight between bends = 2 x OD: room for the clamp die to grip the tube.
+CLAMP_FACTOR = 2.0
+
+#: CLRs (as multiples of OD) of the dies assumed to be in the shop (see module docstring).
+ALLOWED_CLR_FACTORS = (2.0, 2.5, 3.0, 4.0, 5.0)
+
+#: A requested CLR matches a die when within this (mm): dies are made to 0.1 mm or coarser.
+CLR_MATCH_MM = 0.05
+
+_CSV_NAME = "en10219_chs.csv"
+
+
+@dataclass(frozen=True)
+class CHS:
+    """One circular hollow section. Lengths in mm, mass in kg/m."""
+
+    od: float
+    wall: float
+    mass_kg_per_m: float
+
+    @property
+    def name(self) -> str:
+        """Designation as written in the table, e.g. ``"42.4x3.2"``."""
+        return f"{self.od:g}x{self.wall:.1f}"
+
+    @property
+    def radius(self) -> float:
+        """Outside radius (mm)."""
+        return self.od / 2.0
+
+    @property
+    def inner_radius(self) -> float:
+        """Inside radius (mm)."""
+        return self.od / 2.0 - self.wall
+
+    @property
+    def area_mm2(self) -> float:
+        """Steel cross-section area (mm2)."""
+        return math.pi * (self.radius**2 - self.inner_radius**2)
+
+    @property
+    def clr_default(self) -> float:
+        """Centreline radius of the default die (mm)."""
+        return DEFAULT_CLR_FACTOR * self.od
+
+    @property
+    def clamp_default(self) -> float:
+        """Shortest straight between two bends (mm)."""
+        return CLAMP_FACTOR * self.od
+
+    @property
+    def allowed_clrs(self) -> tuple[float, ...]:
+        """CLRs of the dies available for this OD (mm)."""
+        return allowed_clrs(self.od)
+
+    def __str__(self) -> str:
+        return f"CHS {self.name}"
+
+
+@cache
+def _load() -> tuple[tuple[CHS, ...], Mapping[str, CHS]]:
+    text = resources.files(__package__).joinpath(_CSV_NAME).read_text(encoding="utf-8")
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    rows = list(csv.DictReader(lines))
+    sections = []
+    for row in rows:
+        s = CHS(float(row["od_mm"]), float(row["wall_mm"]), float(row["mass_kg_per_m"]))
+        if s.name != row["designation"]:
+            raise InputError(f"{_CSV_NAME}: designation {row['designation']!r} does not match {s.name}")
+        sections.append(s)
+    sections.sort(key=lambda s: (s.od, s.wall))
+    by_name = MappingProxyType({s.name: s for s in sections})
+    return tuple(sections), by_name
+
+
+def sections() -> tuple[CHS, ...]:
+    """All sections of the table, sorted by OD then wall."""
+    return _load()[0]
+
+
+def names() -> tuple[str, ...]:
+    """All designations, e.g. ``("21.3x2.0", ...)``."""
+    return tuple(s.name for s in sections())
+
+
+def ods() -> tuple[float, ...]:
+    """The distinct outside diameters of the table (mm)."""
+    return tuple(sorted({s.od for s in sections()}))
+
+
+def _parse_name(name: str) -> tuple[float, float]:
+    parts = name.lower().replace("×", "x").replace(" ", "").split("x")
+    if len(parts) != 2:
+        raise InputError(f"tube size {name!r} is not 'ODxWALL'; valid sizes: {', '.join(names())}")
+    try:
+        return float(parts[0]), float(parts[1])
+    except ValueError:
+        raise InputError(f"tube size {name!r} is not 'ODxWALL'; valid sizes: {', '.join(names())}") from None
+
+
+def chs(size: str | float | CHS, wall: float | None = None) -> CHS:
+    """The section named ``size`` (``"42.4x3.2"``), or of OD ``size`` and ``wall`` (mm).
+
+    Raises :class:`InputError` listing the valid sizes when the table has no such section.
+    """
+    if isinstance(size, CHS):
+        return size
+    if isinstance(size, str):
+        if wall is not None:
+            raise InputError(f"give either a size name ({size!r}) or od and wall, not both")
+        od, wall = _parse_name(size)
+    else:
+        if wall is None:
+            raise InputError(f"tube od {size!r} given without a wall; give both, or a name such as '42.4x3.2'")
+        od = float(size)
+    for s in sections():
+        if abs(s.od - od) < 1e-9 and abs(s.wall - float(wall)) < 1e-9:
+            return s
+    raise InputError(f"tube {od:g}x{float(wall):.1f} is not in EN 10219 table; valid sizes: {', '.join(names())}")
+
+
+def snap(od_wanted: float, wall: float | None = None) -> CHS:
+    """The real section whose OD is nearest ``od_wanted``.
+
+    With ``wall`` the nearest wall of that OD is taken, otherwise the middle (typical) wall of
+    those listed for that OD. Ties go to the larger OD (the stiffer tube).
+    """
+    od_wanted = float(od_wanted)
+    if not math.isfinite(od_wanted) or od_wanted <= 0:
+        raise InputError(f"wanted tube od {od_wanted!r} must be a positive number of mm")
+    od = min(ods(), key=lambda d: (abs(d - od_wanted), -d))
+    cands = [s for s in sections() if s.od == od]
+    if wall is None:
+        return cands[(len(cands) - 1) // 2]
+    return min(cands, key=lambda s: (abs(s.wall - float(wall)), -s.wall))
+
+
+def allowed_clrs(od: float) -> tuple[float, ...]:
+    """CLRs (mm) of the dies assumed available for tubes of outside diameter ``od``."""
+    od = float(od)
+    if od not in ods():
+        raise InputError(f"tube od {od:g} mm is not in EN 10219 table; valid ods: {', '.join(f'{d:g}' for d in ods())}")
+    return tuple(f * od for f in ALLOWED_CLR_FACTORS)
+
+
+def check_clr(od: float, clr: float) -> float:
+    """``clr`` snapped onto the die it names, or :class:`InputError` listing the available dies."""
+    clrs = allowed_clrs(od)
+    clr = float(clr)
+    for c in clrs:
+        if abs(c - clr) <= CLR_MATCH_MM:
+            return c
+    listing = ", ".join(f"{c:g}" for c in clrs)
+    raise InputError(f"CLR {clr:g} mm has no die for od {od:g} mm; use one of {listing} mm")
+
+
+__all__ = [
+    "ALLOWED_CLR_FACTORS",
+    "CHS",
+    "CLAMP_FACTOR",
+    "DEFAULT_CLR_FACTOR",
+    "allowed_clrs",
+    "check_clr",
+    "chs",
+    "names",
+    "ods",
+    "sections",
+    "snap",
+]
