@@ -17,6 +17,7 @@ they take the project's grip diameter instead (and the BOM says so).
 from __future__ import annotations
 
 import csv
+import dataclasses
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
@@ -263,6 +264,8 @@ def _make_bar(job):
             part = drill_part(part, b.drill_points, tuple(side / np.linalg.norm(side)), ROPE_RING_HOLE_MM)
     except FabError as exc:
         return ("omit", f"{b.id}: {exc}")
+    # a fresh Solid on the same B-rep: boolean results carry an OCC history that does not pickle
+    part = dataclasses.replace(part, shape=type(part.shape)(part.shape.wrapped))
     return ("bar", part, note)
 
 
