@@ -43,6 +43,19 @@ class Part:
         object.__setattr__(self, "quantities", MappingProxyType(dict(self.quantities)))
         object.__setattr__(self, "fabrication", MappingProxyType(dict(self.fabrication)))
 
+    def __getstate__(self):
+        # read-only mappings do not pickle; parts cross process boundaries in parallel builds
+        state = dict(self.__dict__)
+        state["quantities"] = dict(self.quantities)
+        state["fabrication"] = dict(self.fabrication)
+        return state
+
+    def __setstate__(self, state):
+        for key, value in state.items():
+            object.__setattr__(self, key, value)
+        object.__setattr__(self, "quantities", MappingProxyType(dict(self.quantities)))
+        object.__setattr__(self, "fabrication", MappingProxyType(dict(self.fabrication)))
+
     @property
     def is_solid(self) -> bool:
         return self.shape is not None and type(self.shape).__name__ == "Solid"

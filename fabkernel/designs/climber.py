@@ -64,9 +64,6 @@ MATERIAL_TUBE = "steel S235JRH (EN 10219)"
 MATERIAL_ROPE = "polyester rope 16 mm, rope rings"
 #: holes drilled through the grid bars for the rope rings (a 6 mm ring wire with play)
 ROPE_RING_HOLE_MM = 10.0
-#: share of the tube-axis samples, lowest first, that are candidate support points (the thesis
-#: sorted the lowest 200 of its points for a handful of supports)
-LOW_POINT_SHARE = 0.10
 #: two footings on one tube stand at least this far apart along it (mm)
 FOOTING_MIN_SPACING_MM = 600.0
 
@@ -144,12 +141,20 @@ def _bend_and_sweep(job):
         return type(exc)(f"edge tube {pid} ({sec.name}): {exc}")
 
 
-def _tube_parts(curves, sizes: Sizes, bend_tol: float):
+def _tube_parts(curves, sizes: Sizes, bend_tol: float, cache: BuildCache | None = None, curves_key=None):
+    """Edge tubes and their caps. A tube depends only on its design curve, its section and the
+    bending tolerance: with a cache, tubes whose section did not change are reused."""
+    cache = cache if cache is not None else BuildCache()
     tubes, caps, centrelines, solids = [], [], {}, {}
     jobs = [(name, dc.edge, _edge_section(sizes, name), bend_tol) for name, dc in curves.items()]
-    for (name, _, sec, _), result in zip(jobs, parallel_map(_bend_and_sweep, jobs)):
+    keys = [("tube", curves_key, name, sec.name, bend_tol) for name, _, sec, _ in jobs]
+    todo = [job for job, key in zip(jobs, keys) if key not in cache.store]
+    for job, result in zip(todo, parallel_map(_bend_and_sweep, todo)):
         if isinstance(result, Exception):
             raise result
+        cache.store[("tube", curves_key, job[0], job[2].name, bend_tol)] = result
+    for (name, _, sec, _), key in zip(jobs, keys):
+        result = cache.store[key]
         cl, solid = result
         pid = f"tube-{name}"
         table = cl.bend_table()
@@ -299,34 +304,51 @@ def _rails(centrelines: Mapping[str, Centreline], labels) -> list[Rail]:
     return [Rail.from_points(lb, centrelines[lb].sample()) for lb in labels]
 
 
+#: candidate bands tried for the support points, widest first: tube-axis samples at most this
+#: much above the lowest one (mm). The thesis sorted its points by height and kept the lowest;
+#: the band is narrowed until one telescopic footing design reaches every support chosen
+LOW_POINT_BANDS_MM = (200.0, 150.0, 100.0, 70.0, 50.0, 30.0, 15.0)
+
+
 def _footings(project: Project, centrelines, solids, sizes: Sizes, ground_z: float):
-    count = project.footings.count
-    rails = {name: cl.sample() for name, cl in centrelines.items()}
-    flat = [(float(p[i, 2]), name, i) for name, p in rails.items() for i in range(len(p))]
-    flat.sort()
-    low = flat[: max(int(LOW_POINT_SHARE * len(flat)), 200)]
-    path = project.path_spec
+    """Supports at the lowest points of the tube axes, one per division of the path (thesis
+    4.2.3), all served by one telescopic footing design."""
     from ..choreography import GroundPath
 
+    count = project.footings.count
+    rails = {name: cl.sample() for name, cl in centrelines.items()}
+    flat = sorted((float(p[i, 2]), name, i) for name, p in rails.items() for i in range(len(p)))
+    path = project.path_spec
     ground = GroundPath.through(path.points, closed=path.closed)
     stations = ground.at((np.arange(count) + 0.5) / count * ground.length)
-    xy = np.array([rails[n][i, :2] for _, n, i in low])
-    tree = cKDTree(xy)
-    chosen: list[tuple[str, int]] = []
-    for st in stations:
-        _, order = tree.query(st, k=len(low))
-        for j in np.atleast_1d(order):
-            _, name, i = low[int(j)]
-            p = rails[name][i]
-            if all(n != name or np.linalg.norm(rails[n][k] - p) >= FOOTING_MIN_SPACING_MM for n, k in chosen):
-                chosen.append((name, i))
-                break
-    heights = [rails[n][i][2] - ground_z for n, i in chosen]
     edge = sizes.edge_lower
-    design = FootingDesign.covering(heights, edge, name="footing")
+    failure = None
+    for band in LOW_POINT_BANDS_MM:
+        low = [item for item in flat if item[0] <= flat[0][0] + band]
+        tree = cKDTree(np.array([rails[n][i, :2] for _, n, i in low]))
+        chosen: list[tuple[str, int]] = []
+        for st in stations:
+            _, order = tree.query(st, k=len(low))
+            for j in np.atleast_1d(order):
+                _, name, i = low[int(j)]
+                p = rails[name][i]
+                if all(np.linalg.norm(rails[n][k] - p) >= FOOTING_MIN_SPACING_MM for n, k in chosen):
+                    chosen.append((name, i))
+                    break
+        heights = [rails[n][i][2] - ground_z for n, i in chosen]
+        try:
+            design = FootingDesign.covering(heights, edge, name="footing")
+            break
+        except InputError as exc:
+            failure = exc
+    else:
+        raise InputError(f"footings: {failure}")
     parts = []
     for k, (name, i) in enumerate(chosen, 1):
-        parts.extend(make_footing(design, tuple(rails[name][i]), ground_z, [solids[name]], id=f"footing-{k}"))
+        p = rails[name][i]
+        reach = design.ring_radius + max(s.radius for s in (sizes.edge_lower, sizes.edge_upper))
+        joined = [solids[n] for n, pts in rails.items() if np.linalg.norm(pts - p, axis=1).min() <= reach]
+        parts.extend(make_footing(design, tuple(p), ground_z, joined, id=f"footing-{k}"))
     return parts, design
 
 
@@ -353,7 +375,7 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
     st = project.structure
     sizes = sizes_for(st.edge_radius_mm, st.grip_diameter_mm)
     tubes, caps, centrelines, solids = progress.stage(
-        "parts: edge tubes and caps", lambda: _tube_parts(curves, sizes, project.curves.bend_tol_mm))
+        "parts: edge tubes and caps", lambda: _tube_parts(curves, sizes, project.curves.bend_tol_mm, cache, ckey))
     omitted: list[str] = []
     narrowed: set[str] = set()
     samples = {name: cl.sample() for name, cl in centrelines.items()}
