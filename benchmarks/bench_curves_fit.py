@@ -1,0 +1,307 @@
+"""Benchmark of fabkernel.curves.fit on the shared recordings (82 marker trajectories).
+
+Run: python benchmarks/bench_curves_fit.py [--quick]
+
+Compares, on every marker of both recordings (cleaned and decimated as in the thesis):
+  A. build123d Edge.make_spline_approx(points, tol)      vs fit(points, tol=TOL)
+  B. global smoothing until r >= R_MIN (one smoothing weight for the whole curve, bisected)
+                                                          vs fit(points, tol=TOL, r_min=R_MIN)
+  C. sweeping a solid rod of the tube's outer radius along every r_min curve.
+Deviations of edges are measured independently of the fit reports: dense sampling of the
+OCC curve + KD-tree (an upper bound), refined with GeomAPI_ProjectPointOnCurve near tol.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import butter, sosfiltfilt
+from scipy.spatial import cKDTree
+
+TOL = 1.0  # mm
+TUBE_OD = 42.4  # mm
+R_MIN = 3 * TUBE_OD  # 127.2 mm, tube-shop bend radius
+ROD_RADIUS = TUBE_OD / 2  # the sweep check uses a solid rod of the outer radius
+SWEEP_VOLUME_TOL = 0.025  # OCC's pipe volumes of good rods come out up to ~1.7 % high
+
+
+def mocap_dir() -> Path:
+    env = os.environ.get("FABKERNEL_MOCAP_DIR")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
+
+
+def _thesis_points(path) -> dict[str, np.ndarray]:
+    """label -> (N, 3) mm: 4th-order Butterworth 6 Hz zero-phase, every 4th frame.
+
+    Stand-in for fabkernel.motion's load + clean pipeline (swap when it lands).
+    """
+    import ezc3d
+
+    c = ezc3d.c3d(str(path))
+    pts = c["data"]["points"][:3].transpose(1, 2, 0)  # (markers, frames, 3)
+    rate = float(c["parameters"]["POINT"]["RATE"]["value"][0])
+    sos = butter(4, 6.0, fs=rate, output="sos")
+    out = {}
+    for i, label in enumerate(c["parameters"]["POINT"]["LABELS"]["value"]):
+        label = label.split(":")[-1]
+        if label.startswith("*"):
+            continue
+        out[label] = sosfiltfilt(sos, pts[i], axis=0)[::4]
+    return out
+
+
+# --- independent measurements ----------------------------------------------------------------
+def edge_curve(edge):
+    from OCP.BRep import BRep_Tool
+
+    return BRep_Tool.Curve_s(edge.wrapped, 0.0, 1.0)
+
+
+def edge_samples(edge, n: int) -> np.ndarray:
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+
+    ad = BRepAdaptor_Curve(edge.wrapped)
+    u = np.linspace(ad.FirstParameter(), ad.LastParameter(), n)
+    out = np.empty((n, 3))
+    for i, x in enumerate(u):
+        p = ad.Value(float(x))
+        out[i] = (p.X(), p.Y(), p.Z())
+    return out
+
+
+def edge_deviation(edge, P: np.ndarray, tol: float) -> np.ndarray:
+    """Distance of each point to the edge: KD-tree on dense samples, projected where close to tol."""
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnCurve
+    from OCP.gp import gp_Pnt
+
+    curve = edge_curve(edge)
+    n = max(40 * curve.NbPoles(), 20 * len(P), 4000)
+    X = edge_samples(edge, n)
+    d, _ = cKDTree(X).query(P)
+    for i in np.flatnonzero(d > 0.8 * tol):
+        pr = GeomAPI_ProjectPointOnCurve(gp_Pnt(*map(float, P[i])), curve)
+        if pr.NbPoints() > 0:
+            d[i] = min(d[i], pr.LowerDistance())
+    return d
+
+
+def global_smoothing(P: np.ndarray, r_min: float):
+    """Baseline: ONE smoothing weight for the whole curve, bisected until min radius >= r_min.
+
+    A cubic smoothing spline (knots every 2 points, chord-length parameter):
+    min sum |c(u_i) - p_i|^2 + lam * int |c''|^2, lam bisected on a log scale. (scipy's
+    FITPACK splprep with s bisection was tried first: it did not finish one 1000-point curve
+    in 10 min.)
+    """
+    from fabkernel.curves import _rmin
+    from fabkernel.curves.fit import _Problem, _Spline
+
+    pb = _Problem(np.asarray(P, float), 3, False, 1.0)
+    sp0 = _Spline(np.linspace(0.0, pb.U, max(len(P) // 2, 2) + 1), 3, False)
+    S = len(sp0.breaks) - 1
+
+    def radius(lam):
+        sp = pb.solve(sp0, pb.u, np.full(S, lam))
+        return _rmin.min_radius(sp)[0], sp
+
+    lo = hi = 1e-3 * pb.h**3
+    while radius(hi)[0] < r_min:
+        lo, hi = hi, hi * 10
+    for _ in range(40):
+        if hi / lo < 1.02:
+            break
+        mid = np.sqrt(lo * hi)
+        if radius(mid)[0] >= r_min:
+            hi = mid
+        else:
+            lo = mid
+    r, sp = radius(hi)
+    X = sp(np.linspace(0.0, pb.U, 40 * len(P)))
+    d, _ = cKDTree(X).query(P)
+    return d, r
+
+
+def sweep_check(edge, radius: float, length: float) -> dict:
+    """Sweep a solid rod along the edge (OCC pipe shell, discrete trihedron).
+
+    built: OCC made a solid; valid: BRepCheck accepts it; vol: volume / (pi r^2 L) (Pappus:
+    exactly 1 while the rod does not fold, r * curvature < 1). A rod swept along a raw motion
+    curve (radii ~1 mm) is still BRepCheck-valid with a volume 20-30 % off, so ``ok`` asks
+    for a solid, BRepCheck and the volume within SWEEP_VOLUME_TOL.
+    """
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeWire
+    from OCP.BRepCheck import BRepCheck_Analyzer
+    from OCP.BRepGProp import BRepGProp
+    from OCP.BRepOffsetAPI import BRepOffsetAPI_MakePipeShell
+    from OCP.GProp import GProp_GProps
+    from OCP.gp import gp_Ax2, gp_Circ, gp_Dir, gp_Pnt, gp_Vec
+
+    out = {"built": False, "valid": False, "vol": float("nan"), "ok": False}
+    ad = BRepAdaptor_Curve(edge.wrapped)
+    p, v = gp_Pnt(), gp_Vec()
+    ad.D1(ad.FirstParameter(), p, v)
+    circle = BRepBuilderAPI_MakeEdge(gp_Circ(gp_Ax2(p, gp_Dir(v)), radius)).Edge()
+    mk = BRepOffsetAPI_MakePipeShell(BRepBuilderAPI_MakeWire(edge.wrapped).Wire())
+    mk.SetDiscreteMode()
+    mk.SetMaxSegments(5000)  # default 30 cannot follow a curve with hundreds of knot spans
+    mk.SetTolerance(0.01, 1e-4, 1e-3)
+    mk.Add(BRepBuilderAPI_MakeWire(circle).Wire(), False, False)
+    try:
+        mk.Build()
+        if not mk.IsDone() or not mk.MakeSolid():
+            return out
+    except Exception:
+        return out
+    shape = mk.Shape()
+    out["built"] = True
+    g = GProp_GProps()
+    BRepGProp.VolumeProperties_s(shape, g)
+    out["vol"] = g.Mass() / (np.pi * radius**2 * length)
+    out["valid"] = bool(BRepCheck_Analyzer(shape).IsValid())
+    out["ok"] = out["valid"] and abs(out["vol"] - 1.0) <= SWEEP_VOLUME_TOL
+    return out
+
+
+def min_radius_independent(edge) -> float:
+    """Min radius from OCC's own curvature (GeomLProp) at dense samples: 64 per knot span."""
+    from OCP.GeomLProp import GeomLProp_CLProps
+
+    c = edge_curve(edge)
+    knots = [c.Knot(i) for i in range(1, c.NbKnots() + 1)]
+    props = GeomLProp_CLProps(c, 2, 1e-9)
+    kmax = 0.0
+    for a, b in zip(knots[:-1], knots[1:]):
+        for x in np.linspace(a, b, 65)[:-1]:
+            props.SetParameter(float(x))
+            kmax = max(kmax, props.Curvature())
+    return 1.0 / kmax if kmax > 0 else float("inf")
+
+
+# --- the run ---------------------------------------------------------------------------------
+def main(quick: bool = False) -> int:
+    import build123d as bd
+
+    from fabkernel.curves.clearance import find_clashes
+    from fabkernel.curves.fit import fit
+    from fabkernel.errors import GeometryError
+
+    folder = mocap_dir()
+    files = ["85_02.c3d", "HDM_mm_01-02_03_120.c3d"]
+    if not all((folder / f).exists() for f in files):
+        print(f"recordings not found in {folder}; set FABKERNEL_MOCAP_DIR")
+        return 1
+    rows = []
+    for f in files:
+        data = _thesis_points(folder / f)
+        labels = list(data)[:: 8] if quick else list(data)
+        for label in labels:
+            P = data[label]
+            r = {"file": f, "label": label, "n": len(P)}
+            t = time.perf_counter()
+            e = bd.Edge.make_spline_approx([bd.Vector(*q) for q in P], tol=TOL)
+            r["occ_t"] = time.perf_counter() - t
+            r["occ_poles"] = edge_curve(e).NbPoles()
+            r["occ_dev"] = float(edge_deviation(e, P, TOL).max())
+
+            t = time.perf_counter()
+            c = fit(P, tol=TOL, name=label)
+            r["fit_t"] = time.perf_counter() - t
+            r["fit_poles"] = c.report.poles
+            r["fit_dev"] = float(edge_deviation(c.edge, P, TOL).max())
+
+            t = time.perf_counter()
+            try:
+                cr = fit(P, tol=TOL, r_min=R_MIN, name=label, tube_radius=ROD_RADIUS)
+                r["rmin_t"] = time.perf_counter() - t
+                d = edge_deviation(cr.edge, P, TOL)
+                r["rmin_dev"] = d
+                r["rmin_ok"] = min_radius_independent(cr.edge) >= R_MIN * (1 - 1e-6)
+                r["rmin_r"] = cr.report.min_radius
+                r["rmin_forced"] = float(np.mean(d > TOL))
+                t = time.perf_counter()
+                sw = sweep_check(cr.edge, ROD_RADIUS, cr.report.length)
+                r["sweep_t"] = time.perf_counter() - t
+                r["sweep"], r["sweep_valid"], r["sweep_vol"] = sw["ok"], sw["valid"], sw["vol"]
+                # does the centreline come back within one OD of itself? (then the rod overlaps)
+                r["self_clash"] = bool(find_clashes([cr], TUBE_OD))
+            except GeometryError as exc:
+                r["rmin_t"] = time.perf_counter() - t
+                r["rmin_ok"], r["sweep"], r["rmin_dev"], r["sweep_t"] = False, False, None, 0.0
+                r["sweep_valid"], r["sweep_vol"], r["self_clash"] = False, float("nan"), False
+                print("   ", exc)
+            t = time.perf_counter()
+            gd, gr = global_smoothing(P, R_MIN)
+            r["glob_t"] = time.perf_counter() - t
+            r["glob_dev"] = gd
+            rows.append(r)
+            print(
+                f"{f[:8]:8s} {label:5s} N={len(P):4d}  occ {r['occ_t']:6.2f}s {r['occ_poles']:4d}p dev {r['occ_dev']:7.2f} | "
+                f"fit {r['fit_t']:5.2f}s {r['fit_poles']:4d}p dev {r['fit_dev']:5.2f} | "
+                f"r_min {r['rmin_t']:5.2f}s ok={r['rmin_ok']} p95 "
+                + (f"{np.percentile(r['rmin_dev'], 95):6.1f}" if r["rmin_dev"] is not None else "   -  ")
+                + f" vs global p95 {np.percentile(gd, 95):6.1f} | sweep {r['sweep']} "
+                f"(BRepCheck {r['sweep_valid']}, vol {r['sweep_vol']:.3f}, self-clash {r['self_clash']})",
+                flush=True,
+            )
+    _table(rows)
+    return 0
+
+
+def _table(rows):
+    print()
+    print(f"tol = {TOL} mm, r_min = 3 x {TUBE_OD} = {R_MIN:.1f} mm, sweep: solid rod r = {ROD_RADIUS} mm")
+    groups = {}
+    for r in rows:
+        groups.setdefault(r["file"], []).append(r)
+    groups["ALL"] = rows
+    hdr = (
+        f"{'set':24s} {'n':>3s} | {'occ s':>7s} {'fit s':>6s} {'speed':>6s} | {'occ poles':>9s} {'fit poles':>9s} {'ratio':>5s} | "
+        f"{'occ maxdev':>10s} {'fit maxdev':>10s} {'fit<=tol':>8s} | {'rmin s':>6s} {'r ok':>5s} {'p95 ours':>8s} {'p95 glob':>8s} "
+        f"{'ratio':>5s} {'med ratio':>9s} {'>tol pts':>8s} | {'sweep ok':>8s} {'BRepChk':>7s} {'ok|clear':>8s}"
+    )
+    print(hdr)
+    print("-" * len(hdr))
+    for name, g in groups.items():
+        occ_t = sum(r["occ_t"] for r in g)
+        fit_t = sum(r["fit_t"] for r in g)
+        op = sum(r["occ_poles"] for r in g)
+        fp = sum(r["fit_poles"] for r in g)
+        od = max(r["occ_dev"] for r in g)
+        fd = max(r["fit_dev"] for r in g)
+        within = sum(r["fit_dev"] <= TOL for r in g)
+        rt = sum(r["rmin_t"] for r in g)
+        rok = sum(bool(r["rmin_ok"]) for r in g)
+        good = [r for r in g if r["rmin_dev"] is not None]
+        ours = np.concatenate([r["rmin_dev"] for r in good]) if good else np.zeros(1)
+        glob = np.concatenate([r["glob_dev"] for r in g])
+        p_o, p_g = np.percentile(ours, 95), np.percentile(glob, 95)
+        per = [np.percentile(r["rmin_dev"], 95) / max(np.percentile(r["glob_dev"], 95), 1e-9) for r in good]
+        forced = np.mean(ours > TOL)
+        sw = sum(bool(r["sweep"]) for r in g)
+        bc = sum(bool(r["sweep_valid"]) for r in g)
+        clear = [r for r in g if not r["self_clash"] and r["rmin_dev"] is not None]
+        swc = sum(bool(r["sweep"]) for r in clear)
+        vols = [r["sweep_vol"] for r in g if np.isfinite(r.get("sweep_vol", np.nan))]
+        print(
+            f"{name[:24]:24s} {len(g):3d} | {occ_t:7.1f} {fit_t:6.2f} {occ_t / fit_t:5.0f}x | {op:9d} {fp:9d} {fp / op:5.2f} | "
+            f"{od:10.1f} {fd:10.3f} {within:4d}/{len(g):<3d} | {rt:6.1f} {rok:2d}/{len(g):<2d} {p_o:8.1f} {p_g:8.1f} "
+            f"{p_o / p_g:5.2f} {np.median(per) if per else float('nan'):9.2f} {forced:8.1%} | {sw:3d}/{len(g):<3d} "
+            f"{bc:3d}/{len(g):<3d} {swc:3d}/{len(clear):<3d}  vol {min(vols, default=np.nan):.3f}..{max(vols, default=np.nan):.3f}"
+        )
+    print(
+        "p95 ours/glob: pooled over all points of the set; med ratio: median over curves of "
+        "(p95 ours / p95 global); >tol pts: share of points in forced stretches.\n"
+        f"sweep ok: solid built, BRepCheck-valid and volume within {SWEEP_VOLUME_TOL:.1%} of pi r^2 L; BRepChk: "
+        "BRepCheck-valid only; ok|clear: sweep ok among curves with no self-clash closer than one OD."
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main(quick="--quick" in sys.argv))

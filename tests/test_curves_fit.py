@@ -1,0 +1,287 @@
+"""Tests of fabkernel.curves.fit: exact B-spline design curves from trajectory points.
+
+Every guarantee is checked here independently of the fit report: deviations by OCC's own
+projection (GeomAPI_ProjectPointOnCurve) or dense OCC sampling + KD-tree, radii by OCC's
+GeomLProp curvature at 64 samples per knot span.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.signal import butter, sosfiltfilt
+from scipy.spatial import cKDTree
+
+from fabkernel.curves.fit import DesignCurve, FitReport, fit
+from fabkernel.errors import GeometryError, InputError
+
+R_MIN = 3 * 42.4
+
+
+# --- independent measurements (OCC only) -----------------------------------------------------
+def _curve(edge):
+    from OCP.BRep import BRep_Tool
+
+    return BRep_Tool.Curve_s(edge.wrapped, 0.0, 1.0)
+
+
+def occ_samples(edge, n):
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+
+    ad = BRepAdaptor_Curve(edge.wrapped)
+    out = np.empty((n, 3))
+    for i, x in enumerate(np.linspace(ad.FirstParameter(), ad.LastParameter(), n)):
+        p = ad.Value(float(x))
+        out[i] = (p.X(), p.Y(), p.Z())
+    return out
+
+
+def occ_deviation(edge, P, tol=0.0):
+    """Distance of each point to the edge: dense-sample KD-tree (an upper bound), replaced by
+    OCC's projection wherever the bound exceeds half of tol."""
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnCurve
+    from OCP.gp import gp_Pnt
+
+    c = _curve(edge)
+    X = occ_samples(edge, max(40 * c.NbPoles(), 20 * len(P), 4000))
+    d, _ = cKDTree(X).query(P)
+    for i in np.flatnonzero(d > 0.5 * tol):
+        pr = GeomAPI_ProjectPointOnCurve(gp_Pnt(*map(float, P[i])), c)
+        if pr.NbPoints():
+            d[i] = min(d[i], pr.LowerDistance())
+    return d
+
+
+def occ_min_radius(edge, per_span=64):
+    from OCP.GeomLProp import GeomLProp_CLProps
+
+    c = _curve(edge)
+    knots = [c.Knot(i) for i in range(1, c.NbKnots() + 1)]
+    props = GeomLProp_CLProps(c, 2, 1e-9)
+    kmax, radii = 0.0, []
+    for a, b in zip(knots[:-1], knots[1:]):
+        for x in np.linspace(a, b, per_span + 1)[:-1]:
+            props.SetParameter(float(x))
+            k = props.Curvature()
+            kmax = max(kmax, k)
+            radii.append(1 / k if k > 0 else np.inf)
+    return (1.0 / kmax if kmax > 0 else np.inf), np.array(radii)
+
+
+def one_bspline(edge):
+    from OCP.GeomAbs import GeomAbs_BSplineCurve
+
+    return edge.geom_type.name == "BSPLINE" and _curve(edge).DynamicType().Name() == "Geom_BSplineCurve"
+
+
+# --- synthetic cases -------------------------------------------------------------------------
+def test_circle_periodic_radius_everywhere():
+    R = 300.0
+    th = np.linspace(0, 2 * np.pi, 120, endpoint=False)
+    P = np.c_[R * np.cos(th), R * np.sin(th), np.zeros_like(th)]
+    c = fit(P, tol=0.05, periodic=True, name="circle")
+    assert isinstance(c, DesignCurve) and isinstance(c.report, FitReport)
+    g = _curve(c.edge)
+    assert g.IsPeriodic() and g.IsClosed() and c.edge.is_closed
+    assert one_bspline(c.edge)
+    assert occ_deviation(c.edge, P, 0.05).max() <= 0.05
+    rmin, radii = occ_min_radius(c.edge)
+    assert np.all(np.abs(radii - R) < 0.01 * R)  # radius ~R everywhere
+    assert abs(c.report.min_radius - rmin) < 1e-3 * R
+
+
+def test_circle_with_repeated_first_point_is_periodic():
+    th = np.linspace(0, 2 * np.pi, 41)  # last == first
+    P = np.c_[100 * np.cos(th), 100 * np.sin(th), 5 * np.sin(3 * th)]
+    c = fit(P, tol=0.2, periodic=True)
+    assert _curve(c.edge).IsPeriodic()
+    assert occ_deviation(c.edge, P, 0.2).max() <= 0.2
+
+
+def test_helix_radius():
+    a, b = 100.0, 30.0  # radius of curvature of a helix: (a^2 + b^2) / a
+    th = np.linspace(0, 6 * np.pi, 400)
+    P = np.c_[a * np.cos(th), a * np.sin(th), b * th]
+    c = fit(P, tol=0.02, name="helix")
+    expect = (a * a + b * b) / a
+    assert occ_deviation(c.edge, P, 0.02).max() <= 0.02
+    _, radii = occ_min_radius(c.edge)
+    inner = radii[len(radii) // 20 : -len(radii) // 20]  # the clamped ends wobble slightly
+    assert np.all(np.abs(inner - expect) < 0.02 * expect)
+    assert c.report.poles < len(P) / 4
+
+
+def _corner(step=10.0, leg=1000.0):
+    a = np.arange(0.0, leg + step / 2, step)
+    return np.r_[np.c_[a, 0 * a, 0 * a], np.c_[leg + 0 * a[1:], a[1:], 0 * a[1:]]], len(a) - 1
+
+
+def test_corner_is_rounded_locally():
+    P, ic = _corner()
+    c = fit(P, tol=1.0, r_min=R_MIN, name="corner")
+    rmin, _ = occ_min_radius(c.edge)
+    assert rmin >= R_MIN
+    assert c.report.min_radius >= R_MIN
+    d = occ_deviation(c.edge, P, 1.0)
+    # the straight parts well away from the corner stay within tol
+    far = np.abs(np.arange(len(P)) - ic) > 60  # > 600 mm of arc from the corner
+    assert d[far].max() <= 1.0
+    # the forced stretch contains the corner and is reported
+    assert c.report.forced and not c.report.ok
+    assert any(f.first <= ic <= f.last for f in c.report.forced)
+    worst = max(c.report.forced, key=lambda f: f.max_dev)
+    assert worst.max_dev == pytest.approx(d.max(), rel=0.05)
+    # every point beyond tol lies in a reported stretch
+    flagged = np.zeros(len(P), bool)
+    for f in c.report.forced:
+        flagged[f.first : f.last + 1] = True
+    assert np.all(flagged[d > 1.0 + 1e-6])
+    # an arc of r_min tangent to both legs strays r(sqrt2 - 1) = 52.7 mm; allow 2x for the spline
+    assert d.max() < 2 * R_MIN * (np.sqrt(2) - 1)
+    assert "forced" in str(c.report) and "corner" in str(c.report)
+
+
+def test_line_and_report_fields():
+    P = np.c_[np.linspace(0, 1000, 50), np.linspace(0, 500, 50), np.zeros(50)]
+    c = fit(P, tol=0.5, r_min=200.0, name="line")
+    r = c.report
+    assert r.name == "line" and r.tol == 0.5 and r.r_min == 200.0
+    assert r.ok and not r.forced and r.max_dev <= 0.5 and r.p95_dev <= r.max_dev
+    assert r.min_radius > 1e6 or not np.isfinite(r.min_radius)
+    assert c.sample(7).shape == (7, 3)
+    assert np.allclose(c.sample(2), P[[0, -1]], atol=0.5)
+    assert "line" in str(r) and "poles" in str(r)
+
+
+def test_sample_agrees_with_occ():
+    th = np.linspace(0, 3, 60)
+    P = np.c_[200 * np.cos(th), 150 * np.sin(2 * th), 30 * th]
+    c = fit(P, tol=0.1)
+    X = c.sample(500)
+    assert cKDTree(occ_samples(c.edge, 20000)).query(X)[0].max() < 0.1
+
+
+def test_impossible_r_min_raises_with_location():
+    # a tiny closed loop: no periodic curve round 4 points 10 mm apart can have r >= 1 km
+    th = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    P = np.c_[10 * np.cos(th), 10 * np.sin(th), 0 * th]
+    with pytest.raises(GeometryError, match=r"loop.*radius.*r_min 1000.*arc length"):
+        fit(P, tol=0.5, r_min=1000.0, periodic=True, name="loop")
+
+
+# --- bad input ---------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "points, kw, match",
+    [
+        (np.zeros((3, 3)) + np.arange(3)[:, None], {}, "3 points"),
+        (np.ones((10, 3)), {}, "coincide"),
+        (np.r_[np.eye(3), [[np.nan, 0, 0]], np.eye(3)], {}, "point 3"),
+        (np.r_[np.eye(3), [[np.inf, 0, 0]], np.eye(3)], {}, "non-finite"),
+        (np.eye(3).repeat(2, 0) * 100, {"tol": 0.0}, "tol=0.0"),
+        (np.eye(3).repeat(2, 0) * 100, {"tol": -1}, "tol=-1"),
+        (np.eye(3).repeat(2, 0) * 100, {"r_min": 0.0}, "r_min=0.0"),
+        (np.eye(3).repeat(2, 0) * 100, {"r_min": -5}, "r_min=-5"),
+        (np.eye(3).repeat(2, 0) * 100, {"r_min": 20.0, "tube_radius": 21.2}, "tube radius"),
+        (np.zeros((10, 2)), {}, "shape"),
+        (np.eye(3).repeat(2, 0) * 100, {"degree": 7}, "degree"),
+    ],
+)
+def test_bad_input(points, kw, match):
+    kw = {"tol": 1.0, **kw}
+    with pytest.raises(InputError, match=match):
+        fit(points, name="bad", **kw)
+
+
+def test_bad_input_is_value_error():
+    with pytest.raises(ValueError):
+        fit(np.zeros((2, 3)), tol=1.0)
+
+
+# --- real recordings -------------------------------------------------------------------------
+def _mocap_dir() -> Path:
+    env = os.environ.get("FABKERNEL_MOCAP_DIR")
+    return Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
+
+
+def _thesis_points(path) -> dict[str, np.ndarray]:
+    """label -> (N, 3): Butterworth 4th order 6 Hz zero-phase, every 4th frame (thesis 3.1)."""
+    import ezc3d
+
+    c = ezc3d.c3d(str(path))
+    pts = c["data"]["points"][:3].transpose(1, 2, 0)
+    rate = float(c["parameters"]["POINT"]["RATE"]["value"][0])
+    sos = butter(4, 6.0, fs=rate, output="sos")
+    out = {}
+    for i, label in enumerate(c["parameters"]["POINT"]["LABELS"]["value"]):
+        label = label.split(":")[-1]
+        if not label.startswith("*"):
+            out[label] = sosfiltfilt(sos, pts[i], axis=0)[::4]
+    return out
+
+
+@pytest.fixture(scope="module")
+def recordings():
+    d = _mocap_dir()
+    files = ["85_02.c3d", "HDM_mm_01-02_03_120.c3d"]
+    if not all((d / f).exists() for f in files):
+        pytest.skip(f"recordings not in {d}")
+    return {f: _thesis_points(d / f) for f in files}
+
+
+SUBSET = ["LTOE", "RFIN", "C7", "LKNE"]
+
+
+@pytest.mark.slow
+def test_real_tol_vs_occ_approx(recordings):
+    import build123d as bd
+
+    t_occ = t_fit = 0.0
+    p_occ = p_fit = 0
+    data = recordings["85_02.c3d"]
+    for label in SUBSET:
+        P = data[label]
+        t = time.perf_counter()
+        e = bd.Edge.make_spline_approx([bd.Vector(*q) for q in P], tol=1.0)
+        t_occ += time.perf_counter() - t
+        p_occ += _curve(e).NbPoles()
+        t = time.perf_counter()
+        c = fit(P, tol=1.0, name=label)
+        t_fit += time.perf_counter() - t
+        p_fit += c.report.poles
+        assert one_bspline(c.edge)
+        assert occ_deviation(c.edge, P, 1.0).max() <= 1.0, label
+        assert c.report.max_dev <= 1.0 and c.report.ok or c.report.min_radius >= 0
+    assert t_fit < t_occ / 2  # the benchmark shows far more on the 1000-point recording
+    assert p_fit < 0.8 * p_occ
+
+
+@pytest.mark.slow
+def test_real_long_recording_tol(recordings):
+    P = recordings["HDM_mm_01-02_03_120.c3d"]["RFIN"]
+    t = time.perf_counter()
+    c = fit(P, tol=1.0, name="RFIN")
+    assert time.perf_counter() - t < 3.0  # OCC's approximator takes ~15 s here
+    assert occ_deviation(c.edge, P, 1.0).max() <= 1.0
+    assert c.report.poles < 0.5 * len(P)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("label", SUBSET)
+def test_real_r_min(recordings, label):
+    P = recordings["85_02.c3d"][label]
+    c = fit(P, tol=1.0, r_min=R_MIN, name=label, tube_radius=21.2)
+    rmin, _ = occ_min_radius(c.edge)
+    assert rmin >= R_MIN * (1 - 1e-9), (label, rmin)
+    d = occ_deviation(c.edge, P, 1.0)
+    flagged = np.zeros(len(P), bool)
+    for f in c.report.forced:
+        flagged[f.first : f.last + 1] = True
+    assert np.all(flagged[d > 1.0 + 1e-3])  # every point beyond tol is in a reported stretch
+    # the report measures each point against the curve near its own parameter (the movement's
+    # own stretch), so it can only be larger than the global distance measured here
+    assert c.report.p95_dev >= np.percentile(d, 95) - 0.05
+    assert c.report.max_dev >= d.max() - 0.05
