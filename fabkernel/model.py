@@ -120,3 +120,15 @@ def shape_is_valid(shape) -> bool:
 
 def merge(name: str, groups: Iterable[Iterable[Part]], meta: Mapping[str, Quantity] | None = None) -> Model:
     return Model(name, tuple(p for g in groups for p in g), meta or {})
+
+
+def precise_volume(shape, eps: float = 1e-9) -> float:
+    """Volume (mm3) by adaptive integration to a relative error of ``eps``. OCC's default volume
+    integration is off by up to ~5e-4 on drilled, saddle-cut tubes: too coarse to tell whether a
+    shape survived a STEP round trip to 1e-6."""
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    props = GProp_GProps()
+    BRepGProp.VolumeProperties_s(getattr(shape, "wrapped", shape), props, eps)
+    return props.Mass()
