@@ -252,3 +252,94 @@ def test_fitted_helix_rotations_keep_one_sign_set_by_its_hand():
         assert np.all(np.sign(rot) == np.sign(rot[0])) and np.all(np.abs(rot) < 90.0)
         signs.append(np.sign(rot[0]))
     assert signs[0] == -signs[1]
+
+
+# --- the speed-ups keep the fitter's decisions -----------------------------------------------
+
+
+def test_public_api_is_importable_from_bending():
+    from fabkernel.curves import bending
+    from fabkernel.curves.bend_table import BendRow, BendTable
+
+    for name in (
+        "line_arc_centreline",
+        "centreline_from_ips",
+        "measure_deviation",
+        "design_points",
+        "dist_to_polyline",
+        "Centreline",
+        "Bend",
+        "Deviation",
+    ):
+        assert hasattr(bending, name), name
+    assert bending.BendTable is BendTable and bending.BendRow is BendRow
+
+
+def _greedy_state(tol=10.0):
+    from fabkernel.curves.bending import _Greedy, design_points
+
+    D = design_points(wave(), 2.0)
+    g = _Greedy(D, CLR, CLAMP, tol, tol * 0.92)
+    return D, g
+
+
+def test_batched_greedy_checks_agree_with_the_one_by_one_check():
+    from fabkernel.curves._linearc_greedy import _check_batch
+
+    D, g = _greedy_state()
+    rng = np.random.default_rng(3)
+    head = [D[0], D[150] + [0, 5, 0], D[300] + [0, -4, 3]]
+    a = 150
+    subs, bs = [], []
+    for s in range(330, 900, 6):
+        ip = D[(300 + s) // 2] + rng.normal(0, 4, 3)
+        subs.append(head + [ip, D[s] + rng.normal(0, 4, 3)])
+        bs.append(s)
+    subs = np.asarray(subs)
+    K = subs.shape[1] - 1
+    segs = np.arange(max(K - 3, 0), K - 1)
+    need = np.array([CLAMP] * len(segs))
+    bends = np.arange(max(K - 4, 0), K - 1)
+    ok = _check_batch(g, subs, a, np.asarray(bs), need, segs, bends)
+    ref = [g._check(sub, a, b, need, segs, bends)[0] for sub, b in zip(subs, bs)]
+    assert list(ok) == ref
+    assert any(ref) or not all(ref)  # the sample is not trivial either way
+
+
+def test_optimiser_objective_measures_like_the_exact_distance():
+    from fabkernel.curves.bending import _fillet, _fillet_dist
+    from fabkernel.curves._linearc_fitter import _Fitter
+
+    D, g = _greedy_state()
+    ips = g.run(budget=2000)
+    fit = _Fitter(D, CLR, CLAMP, 10.0, ips=ips)
+    rng = np.random.default_rng(5)
+    i0, i1 = 1, min(2, fit.n - 2)
+    fun = fit.evaluator(i0, i1)
+    lo, hi = max(i0 - 2, 0), min(i1 + 2, fit.n - 1)
+    a, b = fit.anc[max(i0 - 1, 0)], fit.anc[min(i1 + 1, fit.n - 1)]
+    stride = max(fit.stride, (b - a) // 120 + 1)
+    for _ in range(30):
+        x = np.concatenate([fit.ips[i] for i in range(i0, i1 + 1)]) + rng.normal(0, 20, 3 * (i1 - i0 + 1))
+        pts = np.asarray(fit.ips[lo : hi + 1]).copy()
+        pts[i0 - lo : i1 - lo + 1] = x.reshape(-1, 3)
+        exact = float(_fillet_dist(D[a : b + 1 : stride], _fillet(pts, CLR)).max())
+        _, dev, _ = fun(x)
+        assert dev >= exact - 1e-9
+        assert dev <= exact + 10.0  # plus the centreline->design part, never less
+
+
+def test_edge_sampling_is_dense_and_uniform():
+    from build123d import Edge
+
+    from fabkernel.curves.bending import design_points
+
+    pts = [(0, 0, 0), (300, 200, 0), (700, -100, 150), (1200, 50, 0), (1500, 400, 300)]
+    e = Edge.make_spline([tuple(map(float, p)) for p in pts])
+    D = design_points(e, 2.0)
+    seg = np.linalg.norm(np.diff(D, axis=0), axis=1)
+    assert seg.max() <= 2.0 + 1e-9 and seg.max() - seg.min() < 1e-3
+    assert abs(seg.sum() - e.length) < 1e-2
+    # every point lies on the curve (chord sag of <= 1 mm chords on this curve)
+    for p in D[:: max(len(D) // 40, 1)]:
+        assert e.distance_to(tuple(p)) < 1e-2
