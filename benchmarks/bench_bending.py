@@ -15,6 +15,8 @@ stand-in that the lead will replace with the real one.
 
 from __future__ import annotations
 
+from fabkernel.motion import thesis_points
+
 import argparse
 import math
 import os
@@ -39,38 +41,7 @@ def mocap_dir() -> Path:
     return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
 
 
-def _thesis_points(path) -> dict[str, np.ndarray]:
-    """Marker trajectories of a C3D file as {label: (N,3) mm}, cleaned like the thesis (3.1).
-
-    Strips the ``Name:`` prefix, drops virtual ``*`` markers, fills gaps linearly, applies a
-    4th-order 6 Hz zero-lag Butterworth filter and keeps every 4th frame.
-    """
-    import ezc3d
-    from scipy.signal import butter, sosfiltfilt
-
-    c = ezc3d.c3d(str(path))
-    rate = float(c["parameters"]["POINT"]["RATE"]["value"][0])
-    labels = c["parameters"]["POINT"]["LABELS"]["value"]
-    pts = c["data"]["points"][:3]  # (3, M, F)
-    res = c["data"]["meta_points"]["residuals"][0] if "meta_points" in c["data"] else None
-    sos = butter(4, 6.0, btype="low", fs=rate, output="sos")
-    out = {}
-    for m, lab in enumerate(labels):
-        name = lab.split(":")[-1]
-        if name.startswith("*"):
-            continue
-        xyz = pts[:, m, :].T.astype(float)
-        bad = ~np.isfinite(xyz).all(axis=1) | (np.abs(xyz).max(axis=1) < 1e-6)
-        if res is not None:
-            bad |= res[m] < 0
-        if bad.all() or (~bad).sum() < 20:
-            continue
-        t = np.arange(len(xyz))
-        good = ~bad
-        xyz = np.column_stack([np.interp(t, t[good], xyz[good, k]) for k in range(3)])
-        xyz = sosfiltfilt(sos, xyz, axis=0)
-        out[name] = xyz[::4]
-    return out
+_thesis_points = thesis_points  # fabkernel.motion: cleaned and decimated as in the thesis
 
 
 def _dense(tck, spacing: float) -> np.ndarray:

@@ -13,13 +13,14 @@ OCC curve + KD-tree (an upper bound), refined with GeomAPI_ProjectPointOnCurve n
 
 from __future__ import annotations
 
+from fabkernel.motion import thesis_points
+
 import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import butter, sosfiltfilt
 from scipy.spatial import cKDTree
 
 TOL = 1.0  # mm
@@ -36,24 +37,7 @@ def mocap_dir() -> Path:
     return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
 
 
-def _thesis_points(path) -> dict[str, np.ndarray]:
-    """label -> (N, 3) mm: 4th-order Butterworth 6 Hz zero-phase, every 4th frame.
-
-    Stand-in for fabkernel.motion's load + clean pipeline (swap when it lands).
-    """
-    import ezc3d
-
-    c = ezc3d.c3d(str(path))
-    pts = c["data"]["points"][:3].transpose(1, 2, 0)  # (markers, frames, 3)
-    rate = float(c["parameters"]["POINT"]["RATE"]["value"][0])
-    sos = butter(4, 6.0, fs=rate, output="sos")
-    out = {}
-    for i, label in enumerate(c["parameters"]["POINT"]["LABELS"]["value"]):
-        label = label.split(":")[-1]
-        if label.startswith("*"):
-            continue
-        out[label] = sosfiltfilt(sos, pts[i], axis=0)[::4]
-    return out
+_thesis_points = thesis_points  # fabkernel.motion: cleaned and decimated as in the thesis
 
 
 # --- independent measurements ----------------------------------------------------------------

@@ -7,13 +7,14 @@ GeomLProp curvature at 64 samples per knot span.
 
 from __future__ import annotations
 
+from fabkernel.motion import thesis_points
+
 import os
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.signal import butter, sosfiltfilt
 from scipy.spatial import cKDTree
 
 from fabkernel.curves.fit import DesignCurve, FitReport, fit
@@ -207,20 +208,7 @@ def _mocap_dir() -> Path:
     return Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
 
 
-def _thesis_points(path) -> dict[str, np.ndarray]:
-    """label -> (N, 3): Butterworth 4th order 6 Hz zero-phase, every 4th frame (thesis 3.1)."""
-    import ezc3d
-
-    c = ezc3d.c3d(str(path))
-    pts = c["data"]["points"][:3].transpose(1, 2, 0)
-    rate = float(c["parameters"]["POINT"]["RATE"]["value"][0])
-    sos = butter(4, 6.0, fs=rate, output="sos")
-    out = {}
-    for i, label in enumerate(c["parameters"]["POINT"]["LABELS"]["value"]):
-        label = label.split(":")[-1]
-        if not label.startswith("*"):
-            out[label] = sosfiltfilt(sos, pts[i], axis=0)[::4]
-    return out
+_thesis_points = thesis_points  # fabkernel.motion: cleaned and decimated as in the thesis
 
 
 @pytest.fixture(scope="module")

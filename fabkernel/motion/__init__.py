@@ -6,7 +6,7 @@
 >>> paths = trajectories(cleaned.motion, ["LHEE", "RHEE"])
 """
 
-from .clean import Cleaned, CleanParams, CleanReport, Trajectory, clean, trajectories
+from .clean import Cleaned, CleanParams, CleanReport, Trajectory, clean, thesis_points, trajectories
 from .filtering import FilterReport, cutoff_for_tolerance, lowpass
 from .gaps import Gap, fill_gaps, find_gaps
 from .labels import normalise, strip_prefix
@@ -20,5 +20,5 @@ __all__ = [
     "Cleaned", "CleanParams", "CleanReport", "Cluster", "DESIGN_MARKERS", "DESIGN_PAIRS",
     "FilterReport", "Gap", "Motion", "Source", "Trajectory", "arc_length", "clean", "collapse",
     "cutoff_for_tolerance", "fill_gaps", "find_gaps", "find_stillness", "load", "lowpass",
-    "missing_mask", "normalise", "resample_arclength", "strip_prefix", "trajectories", "vocabulary",
+    "missing_mask", "normalise", "resample_arclength", "strip_prefix", "thesis_points", "trajectories", "vocabulary",
 ]

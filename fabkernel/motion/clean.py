@@ -15,6 +15,7 @@ from ..tolerances import (
     MAX_GAP_FILL_S,
     STILLNESS_MIN_S,
     STILLNESS_RADIUS_MM,
+    THESIS_DECIMATION,
 )
 from .filtering import FilterReport, cutoff_for_tolerance, lowpass
 from .gaps import FillMethod, Gap, fill_gaps
@@ -118,3 +119,13 @@ def trajectories(
     if not any(out.values()):
         raise MotionError(f"{motion!r} has no run of {min_samples} valid samples in markers {', '.join(labels)}")
     return out
+
+
+def thesis_points(path, *, decimate: int = THESIS_DECIMATION) -> dict[str, np.ndarray]:
+    """Every marker of a recording "cleaned and decimated as in the thesis" (3.1): labels
+    normalised, virtual markers purged, gaps filled, 6 Hz zero-lag low-pass, every 4th frame.
+    label -> (N, 3) mm of its valid samples. For benchmarks and quick studies."""
+    from .load import load
+
+    motion = clean(load(path, require=()), CleanParams(decimate=decimate)).motion
+    return {label: np.asarray(motion.positions[motion.valid[:, j], j]) for j, label in enumerate(motion.labels)}
