@@ -12,7 +12,6 @@ import resource
 import sys
 import tempfile
 import time
-import tracemalloc
 from pathlib import Path
 
 from fabkernel.designs.climber import build_climber
@@ -26,7 +25,6 @@ def main() -> None:
     export = "--export" in sys.argv
     project = load_project(EXAMPLE)
     cache = BuildCache()
-    tracemalloc.start()
     t = time.perf_counter()
     cold = build_climber(project, cache=cache, progress=Progress())
     if export:
@@ -35,19 +33,19 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             write_all(cold.model, Path(tmp) / "out")
     t_cold = time.perf_counter() - t
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
-    changed = dataclasses.replace(project, structure=dataclasses.replace(project.structure, edge_radius_mm=45.0))
+    changed = dataclasses.replace(project, structure=dataclasses.replace(project.structure, edge_radius_mm=35.0))
     t = time.perf_counter()
     warm = build_climber(changed, cache=cache, progress=Progress())
     t_warm = time.perf_counter() - t
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    rss_workers = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(f"\n{'run':<44}{'s':>8}{'ratio':>8}  parts")
     print(f"{'baseline: cold build' + (' + export' if export else ''):<44}{t_cold:>8.1f}{1.0:>8.2f}  {len(cold.model)}")
-    print(f"{'rebuild, edge radius 40 -> 45 mm':<44}{t_warm:>8.1f}{t_warm / t_cold:>8.2f}  {len(warm.model)}")
+    print(f"{'rebuild, edge radius 40 -> 35 mm':<44}{t_warm:>8.1f}{t_warm / t_cold:>8.2f}  {len(warm.model)}")
     print(f"cold target < 60 s: {'met' if t_cold < 60 else 'MISSED'}; rebuild target < 0.5 x cold: "
           f"{'met' if t_warm < 0.5 * t_cold else 'MISSED'}")
-    print(f"peak Python heap {peak / 2**20:.0f} MiB (tracemalloc, cold build); process max RSS {rss:.0f} MiB")
+    # memory as peak resident sets: tracemalloc would slow the Python stages several-fold
+    print(f"peak RSS: main process {rss:.0f} MiB, largest worker {rss_workers:.0f} MiB")
     for stage, dt in warm.timings.items():
         print(f"  rebuild {stage:<40}{dt:>7.1f} s")
 

@@ -232,8 +232,12 @@ def _branch_section(section: tables.CHS, tube_ods: tuple[float, float]) -> table
     return max(fits, key=lambda c: (c.od, -abs(c.wall - section.wall)))
 
 
-#: the tubes the bars of the build under way land on; set before the bar workers fork
+#: the tubes the bars of the build under way land on; set in each bar worker by _bar_init
 _BAR_CONTEXT: dict[str, object] = {}
+
+
+def _bar_init(local, rails) -> None:
+    _BAR_CONTEXT.update(local=local, rails=rails)
 
 
 def _make_bar(job):
@@ -278,9 +282,8 @@ def _bar_parts(jobs, local: "_LocalTubes", rails, omitted: list, narrowed: set) 
     """Saddle-cut bars, made in parallel. A bar that would meet its tube too flat, too short to
     be a bar, or that the kernel cannot make is left out and listed in ``omitted`` with why --
     never made badly, never dropped silently."""
-    _BAR_CONTEXT.update(local=local, rails=rails)
     try:
-        results = parallel_map(_make_bar, jobs)
+        results = parallel_map(_make_bar, jobs, initializer=_bar_init, initargs=(local, rails))
     finally:
         _BAR_CONTEXT.clear()
     out = []
