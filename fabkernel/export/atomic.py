@@ -32,6 +32,7 @@ def _sibling(target: Path, tag: str) -> Path:
 
 
 def _fsync_file(path: Path) -> None:
+    """Flush a file (or, on POSIX, a folder's entries) to disk; best effort."""
     try:
         fd = os.open(path, os.O_RDONLY)
     except OSError:
@@ -45,18 +46,8 @@ def _fsync_file(path: Path) -> None:
 
 
 def _fsync_dir(folder: Path) -> None:
-    if os.name != "posix":
-        return
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+    if os.name == "posix":  # folders cannot be opened for fsync elsewhere
+        _fsync_file(folder)
 
 
 def _prepare_parent(target: Path) -> None:
