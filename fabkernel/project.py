@@ -228,7 +228,7 @@ def project_from_dict(data: Mapping[str, Any], path: Path | None = None) -> Proj
     if extra:
         fail(f"[path] has unknown field(s) {', '.join(extra)}; known: points, {', '.join(sorted(known_path))}")
     numeric = {k: v for k, v in rest.items() if k in ("gap_mm", "scale")}
-    checked = _section(_PathNumbers, numeric, "path", fail)
+    checked = _section(PathSpec, numeric, "path", fail)
     path_spec = PathSpec(tuple(clean_pts), bool(rest.get("closed", False)), rest.get("mode", "translate"),
                          rest.get("timing", "arc"), **checked)
     sections = {}
@@ -241,9 +241,3 @@ def project_from_dict(data: Mapping[str, Any], path: Path | None = None) -> Proj
     if s.grid_m % 2:
         fail(f"[structure] grid_m = {s.grid_m} must be even (the panels take every second subdivision)")
     return Project(path, str(data.get("name", path.stem if path else "project")), tuple(motions), path_spec, **sections)
-
-
-@dataclass(frozen=True)
-class _PathNumbers:
-    gap_mm: float = 1000.0
-    scale: float = 1.0

@@ -28,6 +28,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import tables
+from ..choreography import GroundPath
 from ..curves.bending import Centreline, line_arc_centreline
 from ..curves.fit import DesignCurve
 from ..details.holes import drill_part
@@ -297,14 +298,14 @@ def _bar_parts(jobs, local: "_LocalTubes", rails, omitted: list, narrowed: set) 
     return out
 
 
-def _rails(centrelines: Mapping[str, Centreline], labels) -> list[Rail]:
-    missing = [lb for lb in labels if lb not in centrelines]
+def _rails(samples: Mapping[str, np.ndarray], labels) -> list[Rail]:
+    missing = [lb for lb in labels if lb not in samples]
     if missing:
         raise InputError(
             f"the grid needs one continuous curve per marker, but {', '.join(missing)} is split by open gaps; "
             "raise [clean] max_gap_s or choose a time range where the marker is seen"
         )
-    return [Rail.from_points(lb, centrelines[lb].sample()) for lb in labels]
+    return [Rail.from_points(lb, samples[lb]) for lb in labels]
 
 
 #: candidate bands tried for the support points, widest first: tube-axis samples at most this
@@ -313,16 +314,12 @@ def _rails(centrelines: Mapping[str, Centreline], labels) -> list[Rail]:
 LOW_POINT_BANDS_MM = (200.0, 150.0, 100.0, 70.0, 50.0, 30.0, 15.0)
 
 
-def _footings(project: Project, centrelines, solids, sizes: Sizes, ground_z: float):
-    """Supports at the lowest points of the tube axes, one per division of the path (thesis
-    4.2.3), all served by one telescopic footing design."""
-    from ..choreography import GroundPath
-
+def _footings(project: Project, ground: GroundPath, rails: Mapping[str, np.ndarray], solids, sizes: Sizes,
+              ground_z: float):
+    """Supports at the lowest points of the tube axes (``rails``: name -> samples), one per
+    division of the path (thesis 4.2.3), all served by one telescopic footing design."""
     count = project.footings.count
-    rails = {name: cl.sample() for name, cl in centrelines.items()}
     flat = sorted((float(p[i, 2]), name, i) for name, p in rails.items() for i in range(len(p)))
-    path = project.path_spec
-    ground = GroundPath.through(path.points, closed=path.closed)
     stations = ground.at((np.arange(count) + 0.5) / count * ground.length)
     edge = sizes.edge_lower
     failure = None
@@ -355,14 +352,11 @@ def _footings(project: Project, centrelines, solids, sizes: Sizes, ground_z: flo
     return parts, design
 
 
-def _surface(project: Project, combined_points: np.ndarray, ground_z_top: float):
+def _surface(project: Project, ground: GroundPath, combined_points: np.ndarray, ground_z_top: float):
     s = project.surface
     defaults = {layer.key: layer for layer in default_layers()}
     thick = {"ewf": s.ewf_mm, "geotextile": s.geotextile_mm, "gravel": s.gravel_mm}
     layers = [SurfaceLayer(k, defaults[k].material if k in defaults else k, t) for k, t in thick.items()]
-    from ..choreography import GroundPath
-
-    ground = GroundPath.through(project.path_spec.points, closed=project.path_spec.closed)
     return protective_surface(ground.samples(), combined_points, margin=s.margin_mm, layers=layers, ground_z=ground_z_top), layers
 
 
@@ -370,7 +364,7 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
     cache = cache if cache is not None else BuildCache()
     progress = progress or Progress(enabled=False)
     mkey = motion_key(project)
-    motion, hit = cache.store.get(mkey), mkey in cache.store
+    hit = mkey in cache.store
     motion = progress.stage("motion: load, clean, place", lambda: cache.get(mkey, lambda: motion_stage(project))[0], cached=hit)
     ckey = curve_key(project)
     hit = ckey in cache.store
@@ -385,10 +379,10 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
     local = _LocalTubes(centrelines, {name: _edge_section(sizes, name) for name in centrelines})
 
     def grids():
-        g_lo = ladder_grid("grid-lower", _rails(centrelines, GRID_LOWER), m=st.grid_m, n=st.grid_n, body="lower")
-        g_up = ladder_grid("grid-upper", _rails(centrelines, GRID_UPPER), m=st.grid_m, n=st.grid_n, body="upper")
-        s_lo = supports("support-lower", _rails(centrelines, SUPPORT_LOWER), divisions=st.support_divisions, body="lower")
-        s_up = supports("support-upper", _rails(centrelines, SUPPORT_UPPER), divisions=st.support_divisions, body="upper")
+        g_lo = ladder_grid("grid-lower", _rails(samples, GRID_LOWER), m=st.grid_m, n=st.grid_n, body="lower")
+        g_up = ladder_grid("grid-upper", _rails(samples, GRID_UPPER), m=st.grid_m, n=st.grid_n, body="upper")
+        s_lo = supports("support-lower", _rails(samples, SUPPORT_LOWER), divisions=st.support_divisions, body="lower")
+        s_up = supports("support-upper", _rails(samples, SUPPORT_UPPER), divisions=st.support_divisions, body="upper")
         jobs = ([(b, sizes.grid_lower, "grid_bar", True) for b in g_lo.bars]
                 + [(b, sizes.grid_upper, "grid_bar", True) for b in g_up.bars]
                 + [(b, sizes.bar_lower, "vertical_bar", False) for b in s_lo]
@@ -399,10 +393,12 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
         return parts, ropes
     bars, ropes = progress.stage("parts: grids, supports, ropes", grids)
     depth = project.surface.ewf_mm + project.surface.geotextile_mm + project.surface.gravel_mm
-    footings, fdesign = progress.stage("parts: footings", lambda: _footings(project, centrelines, solids, sizes, -depth))
+    ground = motion.choreography.path
+    footings, fdesign = progress.stage(
+        "parts: footings", lambda: _footings(project, ground, samples, solids, sizes, -depth))
     combined = motion.choreography.combined
-    pts = np.concatenate([cl.sample() for cl in centrelines.values()] + [combined.positions[combined.valid]])
-    surface, layers = progress.stage("parts: protective surface", lambda: _surface(project, pts, 0.0))
+    pts = np.concatenate(list(samples.values()) + [combined.positions[combined.valid]])
+    surface, layers = progress.stage("parts: protective surface", lambda: _surface(project, ground, pts, 0.0))
     model = Model(
         project.name,
         tuple(tubes + caps + bars + ropes + footings + [surface]),

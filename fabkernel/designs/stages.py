@@ -9,7 +9,6 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Hashable
 
-import numpy as np
 
 from ..choreography import Choreography, GroundPath, choreograph, mirror, scale
 from ..curves.fit import DesignCurve, fit
@@ -159,10 +158,3 @@ def curve_stage(project: Project, motion: MotionStage) -> dict[str, DesignCurve]
             except FabError as exc:
                 raise type(exc)(f"design curve {name}: {exc}") from None
     return out
-
-
-def lowest_points(points: dict[str, np.ndarray], count: int) -> list[tuple[str, int]]:
-    """(curve, index) of the ``count`` lowest samples over all curves, lowest first."""
-    flat = [(float(p[i, 2]), name, i) for name, p in points.items() for i in range(len(p))]
-    flat.sort()
-    return [(name, i) for _, name, i in flat[:count]]
