@@ -243,18 +243,16 @@ def test_real_tol_vs_occ_approx(recordings):
         assert one_bspline(c.edge)
         assert occ_deviation(c.edge, P, 1.0).max() <= 1.0, label
         assert c.report.max_dev <= 1.0 and c.report.ok or c.report.min_radius >= 0
-    assert t_fit < t_occ / 2  # the benchmark shows far more on the 1000-point recording
-    assert p_fit < 0.8 * p_occ
+    assert p_fit < 0.8 * p_occ  # speed is measured by benchmarks/bench_curves_fit.py
 
 
 @pytest.mark.slow
 def test_real_long_recording_tol(recordings):
     P = recordings["HDM_mm_01-02_03_120.c3d"]["RFIN"]
-    t = time.perf_counter()
     c = fit(P, tol=1.0, name="RFIN")
-    assert time.perf_counter() - t < 3.0  # OCC's approximator takes ~15 s here
     assert occ_deviation(c.edge, P, 1.0).max() <= 1.0
-    assert c.report.poles < 0.5 * len(P)
+    # OCC's approximator keeps about one pole per point; the issue asks for at most 0.6 x
+    assert c.report.poles < 0.6 * len(P)
 
 
 @pytest.mark.slow
@@ -273,3 +271,56 @@ def test_real_r_min(recordings, label):
     # own stretch), so it can only be larger than the global distance measured here
     assert c.report.p95_dev >= np.percentile(d, 95) - 0.05
     assert c.report.max_dev >= d.max() - 0.05
+
+
+def _global_smoothing():
+    """The benchmark's baseline: one smoothing weight for the whole curve until r >= r_min."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_curves_fit.py"
+    spec = importlib.util.spec_from_file_location("bench_curves_fit", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.global_smoothing
+
+
+@pytest.mark.slow
+def test_real_r_min_is_local_against_global_smoothing(recordings):
+    """Rounding only where the movement turns too tight keeps most of it: the pooled p95
+    deviation is a fraction of what one smoothing weight for the whole curve needs (the
+    benchmark asks <= 0.25 over all 82 curves; a local smoothing penalty reached 0.8-0.9)."""
+    glob = _global_smoothing()
+    ours, base = [], []
+    data = recordings["85_02.c3d"]
+    for label in ["LFRM", "RELB", "RFHD"]:
+        P = data[label]
+        c = fit(P, tol=1.0, r_min=R_MIN, name=label, tube_radius=21.2)
+        assert occ_min_radius(c.edge)[0] >= R_MIN * (1 - 1e-9)
+        ours.append(occ_deviation(c.edge, P, 1.0))
+        base.append(glob(P, R_MIN)[0])
+    ratio = np.percentile(np.concatenate(ours), 95) / np.percentile(np.concatenate(base), 95)
+    assert ratio <= 0.4, ratio
+
+
+def test_gentle_stretches_keep_tol_next_to_a_hairpin():
+    """A wide S-curve (radii 600 mm) with one footfall-like hairpin: the hairpin is rounded
+    (radius >= r_min everywhere), the S-curve far from it stays within tol."""
+    t = np.linspace(0.0, 2 * np.pi, 400)
+    S = np.c_[600 * np.sin(t), 600 * (1 - np.cos(t)) * np.sign(np.pi - t), 0 * t]
+    S = S[np.r_[True, np.linalg.norm(np.diff(S, axis=0), axis=1) > 1e-9]]
+    # a hairpin 300 mm down and back up at the start, legs 20 mm apart
+    z = np.linspace(0.0, 300.0, 40)
+    down = np.c_[0 * z - 10, 0 * z, 300 - z]
+    up = np.c_[0 * z + 10, 0 * z, z]
+    P = np.vstack([down, up, S + [10.0, 0.0, 300.0]])
+    P = P[np.r_[True, np.linalg.norm(np.diff(P, axis=0), axis=1) > 1e-6]]
+    c = fit(P, tol=1.0, r_min=R_MIN, name="hairpin")
+    assert occ_min_radius(c.edge)[0] >= R_MIN * (1 - 1e-9)
+    d = occ_deviation(c.edge, P, 1.0)
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))]
+    far = s > 600.0 + 4 * R_MIN  # past the hairpin (600 mm of legs) by four bend radii
+    assert far.sum() > 200
+    assert d[far].max() <= 1.0, d[far].max()
+    # the hairpin itself needs about a bend radius; it is reported as forced
+    assert R_MIN * 0.3 < d.max() < 2.5 * R_MIN
+    assert c.report.forced and c.report.forced[0].first < 80

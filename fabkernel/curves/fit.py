@@ -30,7 +30,7 @@ import numpy as np
 import scipy.sparse as sps
 from scipy.sparse.linalg import spsolve
 
-from fabkernel.curves import _rmin
+from fabkernel.curves import _pursuit, _rmin
 from fabkernel.curves._bspline import _Spline, _to_edge
 from fabkernel.errors import GeometryError, InputError
 
@@ -69,6 +69,25 @@ FIT_BEAM_FACTOR = 0.25
 FIT_ROUND_SIGMA_CAP = 1.0
 #: Forced stretches separated by at most this many points within tol are reported as one.
 FIT_STRETCH_GAP = 2
+#: Where the rounded path stays within this share of tol of a point, the fit keeps the point.
+FIT_ROUND_KEEP = 0.5
+#: Kept points come in runs of at least this many; shorter runs follow the rounded path.
+FIT_ROUND_MIN_KEPT = 3
+#: Spacing of the rounded path's samples used as fit targets, as a share of r_min.
+FIT_ROUND_TARGET_STEP = 0.05
+#: A point's foot on the rounded path is searched this far (share of r_min) around the first
+#: path position whose own foot reaches it.
+FIT_ROUND_FOOT_WINDOW = 1.0
+#: A rounded path farther than this many r_min from a point has not rounded a turn, it has
+#: lost the movement (a loop much smaller than r_min): GeometryError.
+FIT_ROUND_LOST = 3.0
+#: Radius margins the rounding walks with, in turn, until the fitted spline keeps r_min.
+FIT_ROUND_MARGINS = (1.05, 1.1, 1.2, 1.35, 1.5, 1.75, 2.0)
+#: Knot spacing of the fit to the rounded targets, as a share of r_min.
+FIT_ROUND_SPAN = 0.25
+#: Spacing (share of r_min) of the curve samples a point's projection starts from; Newton
+#: steps then move at most this far.
+FIT_ROUND_PROJECT_STEP = 0.01
 #: The smoothing loop aims this much above r_min so the final certificate passes with margin.
 FIT_RMIN_MARGIN = 1.01
 
@@ -411,8 +430,10 @@ def fit(
     lam = np.zeros(len(sp.breaks) - 1)
     sp, u, lam = _fit_tol(pb, sp, pb.u.copy(), lam)
 
-    if r_min is not None:
-        sp, u, lam = _enforce_rmin(pb, sp, u, lam, float(r_min), name)
+    if r_min is not None and _rmin.violations(sp, float(r_min)).any():
+        # the movement turns tighter than r_min: round those turns geometrically, then fit
+        # the rounded targets (the cleaned points themselves wherever the rounding keeps them)
+        sp, u = _fit_rounded(pb, float(r_min), name)
 
     dev, u = _deviations(pb, sp, u)
     if r_min is None and dev.max() > tol:
@@ -443,6 +464,148 @@ def fit(
     )
     edge = _to_edge(sp, name)
     return DesignCurve(edge=edge, report=report, _spline=sp)
+
+
+def _fit_rounded(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.ndarray]:
+    """Fit the rounded targets; walk again with a wider radius while the spline's own
+    overshoot still breaks r_min, and smooth locally only as the last resort."""
+    for margin in FIT_ROUND_MARGINS:
+        pt, idx, e = _rounded_problem(pb, r_min, margin)
+        far = e > FIT_ROUND_LOST * r_min
+        if far.any() or len(pt.X) < pt.k + 1:
+            i = int(np.flatnonzero(far)[0]) if far.any() else 0
+            s_i = float(np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pb.X, axis=0), axis=1))][i])
+            raise GeometryError(
+                f"fit {name!r}: no curve with a radius of at least r_min {r_min:g} mm stays near the "
+                f"movement: it is {e[i]:.0f} mm away at point {i}, arc length {s_i:.0f} mm "
+                f"(xyz {np.round(pb.X[i], 1).tolist()}); the movement turns within a space smaller "
+                "than the bend radius: lower r_min"
+            )
+        # even knots, short against r_min: a least-squares cubic then follows the rounded
+        # path's curvature closely (an adaptive tol fit does not: a 0.5 mm wiggle on a 30 mm
+        # span alone can halve the radius); the knot loop still refines for kept points
+        n_spans = max(int(np.ceil(pt.U / (FIT_ROUND_SPAN * r_min))), pt.k + 1 if pt.periodic else 1)
+        sp = _Spline(np.linspace(0.0, pt.U, n_spans + 1), pt.k, pt.periodic)
+        lam = np.zeros(n_spans)
+        sp, ut, lam = _fit_tol(pt, sp, pt.u.copy(), lam)
+        if not _rmin.violations(sp, r_min).any():
+            break
+    else:
+        sp, ut, lam = _enforce_rmin(pt, sp, ut, lam, r_min, name)
+    # each cleaned point starts its projection from the nearest of dense curve samples
+    # around its target's parameter (the rounded path may pass a point at some distance
+    # from where the point's own target sits)
+    u0 = np.interp(idx, np.arange(len(ut)), ut)
+    ds = FIT_ROUND_PROJECT_STEP * r_min
+    us = np.arange(sp.breaks[0], sp.breaks[-1] + ds, ds)
+    us = sp.wrap(us) if pt.periodic else np.clip(us, sp.breaks[0], sp.breaks[-1])
+    C = sp(us)
+    reach = int(np.ceil(FIT_ROUND_FOOT_WINDOW * r_min / ds))
+    base = np.searchsorted(us, u0)
+    cand = base[:, None] + np.arange(-reach, reach + 1)[None, :]
+    cand = np.mod(cand, len(us)) if pt.periodic else np.clip(cand, 0, len(us) - 1)
+    d2 = ((C[cand] - pb.X[:, None, :]) ** 2).sum(axis=2)
+    u = us[cand[np.arange(len(u0)), d2.argmin(axis=1)]]
+    pb.du_max = np.full(len(u), ds)
+    return sp, u
+
+
+def _rounded_problem(pb: _Problem, r_min: float, margin: float) -> tuple[_Problem, np.ndarray, np.ndarray]:
+    """Targets for a fit that keeps r_min: the turn-limited pursuit path where it leaves the
+    points by more than FIT_ROUND_KEEP * tol, the points themselves elsewhere.
+
+    Returns the new problem and, per cleaned point, the (fractional) index of its target (the
+    starting guess of its projection on the final curve) and its distance to the path.
+    """
+    X = pb.X
+    n = len(X)
+    if pb.periodic:
+        # walk three laps and keep the middle one: the walker has settled by then, and the
+        # small mismatch where the lap closes is left to the periodic fit
+        pu = _pursuit.pursue(np.vstack([X, X, X, X[:1]]), r_min, margin)
+        s_all = pu.movement_s
+        lap0, lap1 = pu.foot_index(np.array([s_all[n], s_all[2 * n]]))
+        s_pts = s_all[n : 2 * n]
+    else:
+        pu = _pursuit.pursue(X, r_min, margin)
+        lap0, lap1 = 0, len(pu.path) - 1
+        s_pts = pu.movement_s
+    Y = pu.path
+    # each point's foot on the path: the first step whose foot reaches it, then the nearest
+    # path position a little around that
+    f0 = pu.foot_index(s_pts)
+    reach = int(np.ceil(FIT_ROUND_FOOT_WINDOW * r_min / pu.h))
+    off = np.arange(-reach, reach + 1)
+    cand = np.clip(f0[:, None] + off[None, :], lap0, lap1)
+    d2 = ((Y[cand] - X[:, None, :]) ** 2).sum(axis=2)
+    best = d2.argmin(axis=1)
+    foot = np.maximum.accumulate(cand[np.arange(n), best])
+    e = np.sqrt(d2[np.arange(n), best])
+    keep = e <= FIT_ROUND_KEEP * pb.tol
+    # a kept point or two alone between rounded stretches would pull the curve into a kink
+    keep = _runs_at_least(keep, FIT_ROUND_MIN_KEPT, pb.periodic)
+
+    step = max(int(round(FIT_ROUND_TARGET_STEP * r_min / pu.h)), 1)
+    targets: list[np.ndarray] = []
+    index = np.empty(n)
+    i = 0
+    start_foot = lap0
+    while i < n:
+        if keep[i]:
+            index[i] = sum(len(t) for t in targets)
+            targets.append(X[i : i + 1])
+            start_foot = foot[i]
+            i += 1
+            continue
+        j = i
+        while j < n and not keep[j]:
+            j += 1
+        end_foot = foot[j] if j < n else lap1
+        a = start_foot + (step if i > 0 or pb.periodic else 0)
+        b = end_foot - (step if j < n else 0)
+        seg = Y[a : b + 1 : step] if b >= a else Y[min(a, b) : min(a, b) + 1]
+        if j == n and not pb.periodic:
+            seg = np.vstack([seg, Y[lap1 : lap1 + 1]]) if len(seg) == 0 or np.linalg.norm(seg[-1] - Y[lap1]) > 1e-9 else seg
+        if i == 0 and not pb.periodic and (len(seg) == 0 or np.linalg.norm(seg[0] - Y[lap0]) > 1e-9):
+            seg = np.vstack([Y[lap0 : lap0 + 1], seg])
+        base = sum(len(t) for t in targets)
+        # the points of the stretch start from the path sample nearest their own foot
+        fe = foot[i:j]
+        pos = np.clip((fe - max(a, 0)) / step, 0, max(len(seg) - 1, 0))
+        if i == 0 and not pb.periodic:
+            pos = np.clip(pos + 1, 0, max(len(seg) - 1, 0))
+        index[i:j] = base + pos
+        targets.append(seg)
+        i = j
+    T = np.vstack(targets)
+    # consecutive duplicates would give the chord parameter zero steps
+    keep_t = np.r_[True, np.linalg.norm(np.diff(T, axis=0), axis=1) > FIT_ZERO_LENGTH_MM]
+    newpos = np.cumsum(keep_t) - 1
+    T = T[keep_t]
+    index = np.interp(index, np.arange(len(newpos)), newpos)
+    return _Problem(T, pb.k, pb.periodic, pb.tol), index, e
+
+
+def _runs_at_least(mask: np.ndarray, n: int, periodic: bool) -> np.ndarray:
+    """Clear the runs of True shorter than n (a periodic mask wraps round)."""
+    out = mask.copy()
+    m = len(mask)
+    if mask.all() or not mask.any():
+        return out
+    shift = int(np.flatnonzero(~mask)[0]) if periodic else 0
+    rolled = np.roll(mask, -shift)
+    i = 0
+    while i < m:
+        if rolled[i]:
+            j = i
+            while j < m and rolled[j]:
+                j += 1
+            if j - i < n:
+                rolled[i:j] = False
+            i = j
+        else:
+            i += 1
+    return np.roll(rolled, shift)
 
 
 def _rmin_message(name, sp, pb, u, span, r_min) -> str:

@@ -123,9 +123,15 @@ def trajectories(
 
 def thesis_points(path, *, decimate: int = THESIS_DECIMATION) -> dict[str, np.ndarray]:
     """Every marker of a recording "cleaned and decimated as in the thesis" (3.1): labels
-    normalised, virtual markers purged, gaps filled, 6 Hz zero-lag low-pass, every 4th frame.
-    label -> (N, 3) mm of its valid samples. For benchmarks and quick studies."""
+    normalised, virtual markers purged, gaps filled, 6 Hz zero-lag low-pass, every 4th frame,
+    stillness clusters collapsed to one point (the point concentrations of thesis 3.1.2 and 3.1.4).
+    label -> (N, 3) mm: the marker's longest continuous trajectory (an open gap is never
+    bridged). For benchmarks and quick studies."""
     from .load import load
 
     motion = clean(load(path, require=()), CleanParams(decimate=decimate)).motion
-    return {label: np.asarray(motion.positions[motion.valid[:, j], j]) for j, label in enumerate(motion.labels)}
+    out = {}
+    for label, pieces in trajectories(motion).items():
+        if pieces:
+            out[label] = np.asarray(max(pieces, key=len).points)
+    return out
