@@ -114,6 +114,10 @@ def _build(args: argparse.Namespace) -> int:
         print(f"  {len(build.omitted)} bars left out (listed in bom.json meta):")
         for why in build.omitted:
             print(f"    - {why}")
+    if build.clashes:
+        print(f"  {len(build.clashes)} places where edge tubes overlap (listed in bom.json meta):")
+        for where in build.clashes:
+            print(f"    - {where}")
     for key, path in files.items():
         print(f"  {key}: {path}")
     print(f"done in {time.perf_counter() - t0:.1f} s")

@@ -9,12 +9,15 @@ Algorithm (all numerics in numpy/scipy, OCC only stores the result):
 2. Least-squares B-spline with adaptive knots: start coarse, solve, correct the point
    parameters by projection, and halve every knot span holding a point farther than ``tol``;
    repeat until every point is within ``tol``. Few poles, where the movement needs them.
-3. ``r_min``: a sampled radius check finds the knot spans whose radius drops below ``r_min``.
-   Each such span gets a smoothing length sigma that grows by 30 % per round while it still
-   fails; sigma falls off linearly into the neighbouring spans, and becomes a per-span weight
-   on ``integral |c''|^2`` (lambda ~ rho sigma^4, a smoothing spline of that length). Spans
-   away from the stiffened ones keep their knots and ``tol``. Where this forces a deviation
-   above ``tol`` it is reported as a :class:`ForcedStretch`.
+3. ``r_min``: if the certificate finds a knot span tighter than ``r_min``, the movement is
+   rounded geometrically (:mod:`fabkernel.curves._pursuit`): a walker whose heading turns no
+   faster than 1 / r_min follows the cleaned points, starts tight turns early enough to round
+   them on their inside, and is back on the movement soon after. Its path, averaged so the
+   curvature ramps, is fitted within ``tol / 2`` on even knots ``r_min / 4`` apart. Where the
+   movement is gentler than ``r_min`` the path stays within ``tol / 2`` of it, so the points
+   there keep ``tol``; the rest is reported as :class:`ForcedStretch` es. Should the spline
+   still overshoot the radius, the walk is repeated with a wider radius; a local smoothing
+   penalty is the last resort.
 4. Both guarantees are verified on the final curve: deviation by projecting every point
    (the parametric residual is an upper bound on the distance), radius by the polynomial
    certificate (Bernstein bounds, no sampling gap) plus dense sampling for the reported value.
@@ -69,15 +72,16 @@ FIT_BEAM_FACTOR = 0.25
 FIT_ROUND_SIGMA_CAP = 1.0
 #: Forced stretches separated by at most this many points within tol are reported as one.
 FIT_STRETCH_GAP = 2
-#: Where the rounded path stays within this share of tol of a point, the fit keeps the point.
+#: The curve follows the rounded path within this share of tol: wherever the path stays
+#: within the rest of tol of a point (the movement gentler than r_min), the point keeps tol.
 FIT_ROUND_KEEP = 0.5
-#: Kept points come in runs of at least this many; shorter runs follow the rounded path.
-FIT_ROUND_MIN_KEPT = 3
 #: Spacing of the rounded path's samples used as fit targets, as a share of r_min.
 FIT_ROUND_TARGET_STEP = 0.05
-#: A point's foot on the rounded path is searched this far (share of r_min) around the first
-#: path position whose own foot reaches it.
-FIT_ROUND_FOOT_WINDOW = 1.0
+#: A point's foot on the rounded path is searched this far (share of r_min, along the path)
+#: around the first path position whose own foot reaches it, and its projection on the final
+#: curve as far around its target's parameter: in a keyhole round a hairpin the walker's own
+#: foot runs ahead of it by a few r_min.
+FIT_ROUND_FOOT_WINDOW = 8.0
 #: A rounded path farther than this many r_min from a point has not rounded a turn, it has
 #: lost the movement (a loop much smaller than r_min): GeometryError.
 FIT_ROUND_LOST = 3.0
@@ -432,7 +436,7 @@ def fit(
 
     if r_min is not None and _rmin.violations(sp, float(r_min)).any():
         # the movement turns tighter than r_min: round those turns geometrically, then fit
-        # the rounded targets (the cleaned points themselves wherever the rounding keeps them)
+        # the rounded path
         sp, u = _fit_rounded(pb, float(r_min), name)
 
     dev, u = _deviations(pb, sp, u)
@@ -467,8 +471,8 @@ def fit(
 
 
 def _fit_rounded(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.ndarray]:
-    """Fit the rounded targets; walk again with a wider radius while the spline's own
-    overshoot still breaks r_min, and smooth locally only as the last resort."""
+    """Fit the rounded path; walk again with a wider radius while the spline's own overshoot
+    still breaks r_min, and smooth locally only as the last resort."""
     for margin in FIT_ROUND_MARGINS:
         pt, idx, e = _rounded_problem(pb, r_min, margin)
         far = e > FIT_ROUND_LOST * r_min
@@ -483,7 +487,7 @@ def _fit_rounded(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.nda
             )
         # even knots, short against r_min: a least-squares cubic then follows the rounded
         # path's curvature closely (an adaptive tol fit does not: a 0.5 mm wiggle on a 30 mm
-        # span alone can halve the radius); the knot loop still refines for kept points
+        # span alone can halve the radius); the knot loop refines where the path needs it
         n_spans = max(int(np.ceil(pt.U / (FIT_ROUND_SPAN * r_min))), pt.k + 1 if pt.periodic else 1)
         sp = _Spline(np.linspace(0.0, pt.U, n_spans + 1), pt.k, pt.periodic)
         lam = np.zeros(n_spans)
@@ -511,11 +515,14 @@ def _fit_rounded(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.nda
 
 
 def _rounded_problem(pb: _Problem, r_min: float, margin: float) -> tuple[_Problem, np.ndarray, np.ndarray]:
-    """Targets for a fit that keeps r_min: the turn-limited pursuit path where it leaves the
-    points by more than FIT_ROUND_KEEP * tol, the points themselves elsewhere.
+    """The turn-limited pursuit path as fit targets, to be met within FIT_ROUND_KEEP * tol.
 
-    Returns the new problem and, per cleaned point, the (fractional) index of its target (the
-    starting guess of its projection on the final curve) and its distance to the path.
+    Where the path stays within the other (1 - FIT_ROUND_KEEP) * tol of a point -- wherever
+    the movement is gentler than r_min -- the curve is then within tol of the point; the
+    cleaned points themselves are never fitted directly here, since their own small wiggles
+    would break r_min again. Returns the problem and, per cleaned point, the (fractional)
+    index of the target nearest its foot (the start of its projection on the final curve)
+    and its distance to the path.
     """
     X = pb.X
     n = len(X)
@@ -531,81 +538,28 @@ def _rounded_problem(pb: _Problem, r_min: float, margin: float) -> tuple[_Proble
         lap0, lap1 = 0, len(pu.path) - 1
         s_pts = pu.movement_s
     Y = pu.path
-    # each point's foot on the path: the first step whose foot reaches it, then the nearest
-    # path position a little around that
+    # each point's foot on the path: the nearest path position around the first step whose
+    # own foot reaches the point
     f0 = pu.foot_index(s_pts)
     reach = int(np.ceil(FIT_ROUND_FOOT_WINDOW * r_min / pu.h))
     off = np.arange(-reach, reach + 1)
     cand = np.clip(f0[:, None] + off[None, :], lap0, lap1)
     d2 = ((Y[cand] - X[:, None, :]) ** 2).sum(axis=2)
     best = d2.argmin(axis=1)
-    foot = np.maximum.accumulate(cand[np.arange(n), best])
+    foot = cand[np.arange(n), best]
     e = np.sqrt(d2[np.arange(n), best])
-    keep = e <= FIT_ROUND_KEEP * pb.tol
-    # a kept point or two alone between rounded stretches would pull the curve into a kink
-    keep = _runs_at_least(keep, FIT_ROUND_MIN_KEPT, pb.periodic)
 
     step = max(int(round(FIT_ROUND_TARGET_STEP * r_min / pu.h)), 1)
-    targets: list[np.ndarray] = []
-    index = np.empty(n)
-    i = 0
-    start_foot = lap0
-    while i < n:
-        if keep[i]:
-            index[i] = sum(len(t) for t in targets)
-            targets.append(X[i : i + 1])
-            start_foot = foot[i]
-            i += 1
-            continue
-        j = i
-        while j < n and not keep[j]:
-            j += 1
-        end_foot = foot[j] if j < n else lap1
-        a = start_foot + (step if i > 0 or pb.periodic else 0)
-        b = end_foot - (step if j < n else 0)
-        seg = Y[a : b + 1 : step] if b >= a else Y[min(a, b) : min(a, b) + 1]
-        if j == n and not pb.periodic:
-            seg = np.vstack([seg, Y[lap1 : lap1 + 1]]) if len(seg) == 0 or np.linalg.norm(seg[-1] - Y[lap1]) > 1e-9 else seg
-        if i == 0 and not pb.periodic and (len(seg) == 0 or np.linalg.norm(seg[0] - Y[lap0]) > 1e-9):
-            seg = np.vstack([Y[lap0 : lap0 + 1], seg])
-        base = sum(len(t) for t in targets)
-        # the points of the stretch start from the path sample nearest their own foot
-        fe = foot[i:j]
-        pos = np.clip((fe - max(a, 0)) / step, 0, max(len(seg) - 1, 0))
-        if i == 0 and not pb.periodic:
-            pos = np.clip(pos + 1, 0, max(len(seg) - 1, 0))
-        index[i:j] = base + pos
-        targets.append(seg)
-        i = j
-    T = np.vstack(targets)
-    # consecutive duplicates would give the chord parameter zero steps
-    keep_t = np.r_[True, np.linalg.norm(np.diff(T, axis=0), axis=1) > FIT_ZERO_LENGTH_MM]
-    newpos = np.cumsum(keep_t) - 1
-    T = T[keep_t]
-    index = np.interp(index, np.arange(len(newpos)), newpos)
-    return _Problem(T, pb.k, pb.periodic, pb.tol), index, e
-
-
-def _runs_at_least(mask: np.ndarray, n: int, periodic: bool) -> np.ndarray:
-    """Clear the runs of True shorter than n (a periodic mask wraps round)."""
-    out = mask.copy()
-    m = len(mask)
-    if mask.all() or not mask.any():
-        return out
-    shift = int(np.flatnonzero(~mask)[0]) if periodic else 0
-    rolled = np.roll(mask, -shift)
-    i = 0
-    while i < m:
-        if rolled[i]:
-            j = i
-            while j < m and rolled[j]:
-                j += 1
-            if j - i < n:
-                rolled[i:j] = False
-            i = j
-        else:
-            i += 1
-    return np.roll(rolled, shift)
+    keep = np.arange(lap0, lap1 + (0 if pb.periodic else 1), step)
+    if not pb.periodic and keep[-1] != lap1:
+        keep = np.r_[keep, lap1]
+    T = Y[keep]
+    index = np.interp(foot, keep, np.arange(len(keep)))
+    ok = np.r_[True, np.linalg.norm(np.diff(T, axis=0), axis=1) > FIT_ZERO_LENGTH_MM]
+    if not ok.all():
+        index = np.interp(index, np.arange(len(T)), np.cumsum(ok) - 1)
+        T = T[ok]
+    return _Problem(T, pb.k, pb.periodic, FIT_ROUND_KEEP * pb.tol), index, e
 
 
 def _rmin_message(name, sp, pb, u, span, r_min) -> str:

@@ -30,6 +30,7 @@ from scipy.spatial import cKDTree
 from .. import tables
 from ..choreography import GroundPath
 from ..curves.bending import Centreline, line_arc_centreline
+from ..curves.clearance import find_clashes
 from ..curves.fit import DesignCurve
 from ..details.holes import drill_part
 from ..details.saddle import bar_between
@@ -124,6 +125,8 @@ class ClimberBuild:
     sizes: Sizes
     #: bars left out, each with the reason (too flat on its tube, too short, or not makeable)
     omitted: tuple[str, ...] = ()
+    #: places where two edge tubes (or one tube and itself) overlap, closest first
+    clashes: tuple[str, ...] = ()
     timings: Mapping[str, float] = field(default_factory=dict)
 
 
@@ -298,6 +301,25 @@ def _bar_parts(jobs, local: "_LocalTubes", rails, omitted: list, narrowed: set) 
     return out
 
 
+def _tube_clashes(samples: Mapping[str, np.ndarray], sections: Mapping[str, tables.CHS]) -> list[str]:
+    """Where two edge tubes' surfaces overlap (centrelines closer than the sum of the radii),
+    or one tube comes back onto itself: each place once, with both tubes and the point. The
+    tubes are still made -- whether to reroute, weld them together or accept the overlap is
+    the designer's call -- but the report says where."""
+    names = list(samples)
+    reach = 2.0 * max(sec.radius for sec in sections.values())
+    out = []
+    for c in find_clashes([samples[n] for n in names], reach):
+        a, b = names[c.a], names[c.b]
+        need = sections[a].radius + sections[b].radius
+        if c.distance >= need:
+            continue
+        where = f"at s={c.s_a:.0f} and s={c.s_b:.0f} mm" if a == b else f"at s={c.s_a:.0f} mm on {a}, {c.s_b:.0f} mm on {b}"
+        out.append(f"tube-{a} and tube-{b} overlap: axes {c.distance:.0f} mm apart (< {need:.0f} mm) {where}, "
+                   f"near {np.round(c.point_a, 0).tolist()}")
+    return out
+
+
 def _rails(samples: Mapping[str, np.ndarray], labels) -> list[Rail]:
     missing = [lb for lb in labels if lb not in samples]
     if missing:
@@ -378,6 +400,8 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
     samples = {name: cl.sample() for name, cl in centrelines.items()}
     local = _LocalTubes(centrelines, {name: _edge_section(sizes, name) for name in centrelines})
 
+    clashes = progress.stage("check: clearance between edge tubes", lambda: _tube_clashes(samples, local.sections))
+
     def grids():
         g_lo = ladder_grid("grid-lower", _rails(samples, GRID_LOWER), m=st.grid_m, n=st.grid_n, body="lower")
         g_up = ladder_grid("grid-upper", _rails(samples, GRID_UPPER), m=st.grid_m, n=st.grid_n, body="upper")
@@ -412,7 +436,10 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
             "notes": " | ".join(sizes.notes + tuple(sorted(narrowed))),
             "omitted_bars": len(omitted),
             "omitted": " | ".join(omitted),
+            "tube_clashes": len(clashes),
+            "clashes": " | ".join(clashes),
         },
     )
     progress.stage("check: every solid valid", model.check_valid)
-    return ClimberBuild(project, model, curves, centrelines, motion, sizes, tuple(omitted), dict(progress.times))
+    return ClimberBuild(project, model, curves, centrelines, motion, sizes, tuple(omitted), tuple(clashes),
+                        dict(progress.times))
