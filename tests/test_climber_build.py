@@ -49,19 +49,7 @@ def test_step_matches_model_and_bom(built):
     bom = json.loads((out / "bom.json").read_text())
     assert bom["solids"] == len(model.solids) == len(solids)
     assert set(solids) == {p.id for p in model.solids}
-    for p in model.solids:
-        if p.family == "footing_ring":
-            continue  # see test_footing_rings_survive_step below
-        assert precise_volume(solids[p.id]) == pytest.approx(precise_volume(p.shape), rel=1e-6), p.id
-
-
-@pytest.mark.xfail(reason="known defect: a footing ring (sphere minus the tubes it joins) can come back from "
-                          "STEP with a different volume (seen: 1.001e6 vs 1.098e6 mm3 on one of six rings); "
-                          "open in the climber issue", strict=False)
-def test_footing_rings_survive_step(built):
-    build, out, _ = built
-    solids = dict(read_step(out / "model.step"))
-    for p in build.model.family("footing_ring"):
+    for p in model.solids:  # footing rings included: spheres cut by the tubes they join
         assert precise_volume(solids[p.id]) == pytest.approx(precise_volume(p.shape), rel=1e-6), p.id
     with open(out / "bom.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -128,7 +116,8 @@ def test_tube_clashes_are_real_overlaps(built):
         reported.add(frozenset((a, b)))
         if a != b and k < 4:  # the closest few: a boolean of two whole bent tubes is slow
             common = Solid(tubes[a].shape.wrapped).intersect(Solid(tubes[b].shape.wrapped))
-            assert common is not None and common.volume > 1.0, text
+            pieces = [] if common is None else (list(common) if isinstance(common, list) else [common])
+            assert sum(x.volume for x in pieces) > 1.0, text
     assert build.model.meta["tube_clashes"] == len(build.clashes)
     # pairs never reported: their sampled axes stay at least the sum of the radii apart
     from scipy.spatial import cKDTree

@@ -204,18 +204,26 @@ class _LocalTubes:
             name: [np.array([tuple(e.position_at(t)) for t in np.linspace(0.0, 1.0, 9)]) for e in edges]
             for name, edges in self.edges.items()
         }
-        self.cache: dict[tuple[str, int], object] = {}
+        self.cache: dict[tuple[str, int, int], object] = {}
 
-    def near(self, name: str, p) -> object:
+    def near(self, name: str, p, reach: float = 0.0) -> object:
+        """The tube around point ``p``: the nearest edge of its centreline and one on each
+        side, and more until both ends lie at least ``reach`` from ``p``."""
         from build123d import Wire
 
-        d = [float(np.linalg.norm(smp - np.asarray(p), axis=1).min()) for smp in self.samples[name]]
+        p = np.asarray(p, float)
+        smp = self.samples[name]
+        d = [float(np.linalg.norm(x - p, axis=1).min()) for x in smp]
         k = int(np.argmin(d))
-        if (name, k) not in self.cache:
-            edges = self.edges[name]
-            piece = Wire(edges[max(k - 1, 0): k + 2])
-            self.cache[(name, k)] = sweep_tube(piece, self.sections[name], name=f"tube-{name} near bar")
-        return self.cache[(name, k)]
+        lo, hi = max(k - 1, 0), min(k + 2, len(smp))
+        while lo > 0 and np.linalg.norm(smp[lo][0] - p) < reach:
+            lo -= 1
+        while hi < len(smp) and np.linalg.norm(smp[hi - 1][-1] - p) < reach:
+            hi += 1
+        if (name, lo, hi) not in self.cache:
+            piece = Wire(self.edges[name][lo:hi])
+            self.cache[(name, lo, hi)] = sweep_tube(piece, self.sections[name], name=f"tube-{name} near {tuple(p.round())}")
+        return self.cache[(name, lo, hi)]
 
 
 def _tangent(rail: np.ndarray, p) -> np.ndarray:
@@ -336,8 +344,8 @@ def _rails(samples: Mapping[str, np.ndarray], labels) -> list[Rail]:
 LOW_POINT_BANDS_MM = (200.0, 150.0, 100.0, 70.0, 50.0, 30.0, 15.0)
 
 
-def _footings(project: Project, ground: GroundPath, rails: Mapping[str, np.ndarray], solids, sizes: Sizes,
-              ground_z: float):
+def _footings(project: Project, ground: GroundPath, rails: Mapping[str, np.ndarray], local: "_LocalTubes",
+              sizes: Sizes, ground_z: float):
     """Supports at the lowest points of the tube axes (``rails``: name -> samples), one per
     division of the path (thesis 4.2.3), all served by one telescopic footing design."""
     count = project.footings.count
@@ -369,7 +377,9 @@ def _footings(project: Project, ground: GroundPath, rails: Mapping[str, np.ndarr
     for k, (name, i) in enumerate(chosen, 1):
         p = rails[name][i]
         reach = design.ring_radius + max(s.radius for s in (sizes.edge_lower, sizes.edge_upper))
-        joined = [solids[n] for n, pts in rails.items() if np.linalg.norm(pts - p, axis=1).min() <= reach]
+        # the ring is cut by the short pieces of tube around it (as the saddle cuts are): the
+        # same surfaces inside the sphere, a far smaller boolean than with whole bent tubes
+        joined = [local.near(n, p, 2.0 * reach) for n, pts in rails.items() if np.linalg.norm(pts - p, axis=1).min() <= reach]
         parts.extend(make_footing(design, tuple(p), ground_z, joined, id=f"footing-{k}"))
     return parts, design
 
@@ -419,7 +429,7 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
     depth = project.surface.ewf_mm + project.surface.geotextile_mm + project.surface.gravel_mm
     ground = motion.choreography.path
     footings, fdesign = progress.stage(
-        "parts: footings", lambda: _footings(project, ground, samples, solids, sizes, -depth))
+        "parts: footings", lambda: _footings(project, ground, samples, local, sizes, -depth))
     combined = motion.choreography.combined
     pts = np.concatenate(list(samples.values()) + [combined.positions[combined.valid]])
     surface, layers = progress.stage("parts: protective surface", lambda: _surface(project, ground, pts, 0.0))
