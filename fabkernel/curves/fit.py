@@ -54,8 +54,10 @@ FIT_PARAM_STEPS = 2
 #: Per round, only spans whose worst error is at least this share of the worst are halved:
 #: a knot fixes its neighbours too, so halving everything at once wastes about 30 % of poles.
 FIT_INSERT_SHARE = 0.7
-#: Initial interior knot spacing in data points: coarse, the adaptive loop refines.
-FIT_INITIAL_POINTS_PER_SPAN = 12
+#: Initial interior knot spacing in data points; the adaptive loop refines. Measured over the
+#: 82 shared curves at tol 1 mm: 12 points gave 0.60 of OCC's poles, 6 gives 0.56 (and is
+#: faster: fewer rounds of halving); 4 gives no fewer.
+FIT_INITIAL_POINTS_PER_SPAN = 6
 #: Rounds of local r_min smoothing before giving up with a GeometryError.
 FIT_MAX_RMIN_ROUNDS = 120
 #: First smoothing length of a local rounding, as a share of r_min: the smallest rounding
