@@ -180,8 +180,25 @@ def test_design_validation(change, word):
 
 
 def test_edge_size_without_a_table_row():
-    with pytest.raises(InputError, match="no row for edge tube od 114.3"):
-        FootingDesign.for_edge("114.3x5.0", 400.0, 400.0)
+    with pytest.raises(InputError, match="no row for edge tube od 139.7"):
+        FootingDesign.for_edge("139.7x5.0", 400.0, 400.0)
+
+
+def test_every_edge_size_the_climber_can_choose_has_a_footing():
+    """Each edge section the ratio table can snap to, over the whole allowed edge radius,
+    gets a footing design whose post slides in its sleeve."""
+    from fabkernel.designs.climber import sizes_for
+    from fabkernel.project import parameter_ranges
+
+    rng = parameter_ranges()["structure.edge_radius_mm"]
+    lo, hi = rng.min, rng.max
+    edges = {sizes_for(float(r), 30.0).edge_lower.name for r in np.linspace(lo, hi, 101)}
+    edges |= {sizes_for(float(r), 30.0).edge_upper.name for r in np.linspace(lo, hi, 101)}
+    assert len(edges) >= 6
+    for name in sorted(edges):
+        d = FootingDesign.for_edge(name, 400.0, 400.0)
+        assert d.post.od < 2 * d.sleeve.inner_radius, name
+        assert 0.9 - 1e-9 <= 2 * d.sleeve.inner_radius - d.post.od <= 6.0 + 1e-9, name
 
 
 def test_bad_support_point(design):

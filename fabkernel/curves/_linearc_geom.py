@@ -12,7 +12,8 @@ from scipy.spatial import cKDTree
 from fabkernel.errors import GeometryError, InputError
 
 
-# --- tolerances (the lead will move these to fabkernel.tolerances) -------------------------
+# --- parameters of this algorithm (the tolerances a user sets are arguments; see ----------
+# --- fabkernel.tolerances for the shared ones) ---------------------------------------------
 #: Design curves are resampled at this spacing at most: fine enough that chord sag on a curve
 #: of 100 mm radius (1e-3 mm) is far below any bending tolerance.
 DESIGN_SPACING_MM = 2.0

@@ -33,7 +33,8 @@ from fabkernel.curves.bending import (
 from fabkernel.errors import GeometryError, InputError
 from fabkernel import tables
 
-# --- tolerances (the lead will move these to fabkernel.tolerances) -------------------------
+# --- parameters of this algorithm (the tolerances a user sets are arguments; see ----------
+# --- fabkernel.tolerances for the shared ones) ---------------------------------------------
 #: The fitter aims at this fraction of ``tol`` so that the exact check afterwards has margin.
 BIARC_TOL_MARGIN = 0.95
 #: A chord this close to the tangents (sine of the angle) makes the arc a straight line.

@@ -19,7 +19,8 @@ from scipy.spatial import cKDTree
 
 from fabkernel.errors import InputError
 
-# --- tolerances (to move into fabkernel.tolerances) ------------------------------------------
+# --- parameters of this algorithm (the tolerances a user sets are arguments; see ----------
+# --- fabkernel.tolerances for the shared ones) ---------------------------------------------
 #: Sample spacing as a share of min_distance: two curves closer than d - spacing cannot hide
 #: between samples (the slack is added to the search radius, the refinement removes it).
 CLEAR_SAMPLE_SHARE = 0.25

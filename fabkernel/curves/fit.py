@@ -37,7 +37,8 @@ from fabkernel.curves import _pursuit, _rmin
 from fabkernel.curves._bspline import _Spline, _to_edge
 from fabkernel.errors import GeometryError, InputError
 
-# --- tolerances (to move into fabkernel.tolerances) ------------------------------------------
+# --- parameters of this algorithm (the tolerances a user sets are arguments; see ----------
+# --- fabkernel.tolerances for the shared ones) ---------------------------------------------
 #: Two points closer than this (mm) count as one place: lengths below it are "zero".
 FIT_ZERO_LENGTH_MM = 1e-9
 #: Closed input whose last point is within this distance (mm) of the first repeats the first.
