@@ -6,7 +6,8 @@ Compares, on every marker of both recordings (cleaned and decimated as in the th
   A. build123d Edge.make_spline_approx(points, tol)      vs fit(points, tol=TOL)
   B. global smoothing until r >= R_MIN (one smoothing weight for the whole curve, bisected)
                                                           vs fit(points, tol=TOL, r_min=R_MIN)
-  C. sweeping a solid rod of the tube's outer radius along every r_min curve.
+  C. sweeping a 42.4 x 3.2 tube (fabkernel.parts.tube.sweep_tube) and a solid rod of its outer radius
+     along every r_min curve.
 Deviations of edges are measured independently of the fit reports: dense sampling of the
 OCC curve + KD-tree (an upper bound), refined with GeomAPI_ProjectPointOnCurve near tol.
 """
@@ -153,6 +154,23 @@ def sweep_check(edge, radius: float, length: float) -> dict:
     return out
 
 
+def tube_check(edge, length: float) -> tuple[bool, float]:
+    """The issue's check: a 42.4 x 3.2 tube swept along the design curve with fabkernel's own
+    sweep (corrected Frenet pipe of the annulus). (BRepCheck valid, volume / (A L))."""
+    from OCP.BRepCheck import BRepCheck_Analyzer
+
+    from fabkernel.errors import FabError
+    from fabkernel.model import precise_volume
+    from fabkernel.parts.tube import sweep_tube
+
+    try:
+        solid = sweep_tube(edge, "42.4x3.2", name="bench")
+    except FabError:
+        return False, float("nan")
+    area = np.pi * (21.2**2 - 18.0**2)
+    return bool(BRepCheck_Analyzer(solid.wrapped).IsValid()), precise_volume(solid, 1e-6) / (area * length)
+
+
 def min_radius_independent(edge) -> float:
     """Min radius from OCC's own curvature (GeomLProp) at dense samples: 64 per knot span."""
     from OCP.GeomLProp import GeomLProp_CLProps
@@ -213,12 +231,14 @@ def main(quick: bool = False) -> int:
                 sw = sweep_check(cr.edge, ROD_RADIUS, cr.report.length)
                 r["sweep_t"] = time.perf_counter() - t
                 r["sweep"], r["sweep_valid"], r["sweep_vol"] = sw["ok"], sw["valid"], sw["vol"]
+                r["tube_valid"], r["tube_vol"] = tube_check(cr.edge, cr.report.length)
                 # does the centreline come back within one OD of itself? (then the rod overlaps)
                 r["self_clash"] = bool(find_clashes([cr], TUBE_OD))
             except GeometryError as exc:
                 r["rmin_t"] = time.perf_counter() - t
                 r["rmin_ok"], r["sweep"], r["rmin_dev"], r["sweep_t"] = False, False, None, 0.0
                 r["sweep_valid"], r["sweep_vol"], r["self_clash"] = False, float("nan"), False
+                r["tube_valid"], r["tube_vol"] = False, float("nan")
                 print("   ", exc)
             t = time.perf_counter()
             gd, gr = global_smoothing(P, R_MIN)
@@ -230,7 +250,7 @@ def main(quick: bool = False) -> int:
                 f"fit {r['fit_t']:5.2f}s {r['fit_poles']:4d}p dev {r['fit_dev']:5.2f} | "
                 f"r_min {r['rmin_t']:5.2f}s ok={r['rmin_ok']} p95 "
                 + (f"{np.percentile(r['rmin_dev'], 95):6.1f}" if r["rmin_dev"] is not None else "   -  ")
-                + f" vs global p95 {np.percentile(gd, 95):6.1f} | sweep {r['sweep']} "
+                + f" vs global p95 {np.percentile(gd, 95):6.1f} | tube {r['tube_valid']} vol {r['tube_vol']:.3f} | rod {r['sweep']} "
                 f"(BRepCheck {r['sweep_valid']}, vol {r['sweep_vol']:.3f}, self-clash {r['self_clash']})",
                 flush=True,
             )
@@ -273,17 +293,25 @@ def _table(rows):
         clear = [r for r in g if not r["self_clash"] and r["rmin_dev"] is not None]
         swc = sum(bool(r["sweep"]) for r in clear)
         vols = [r["sweep_vol"] for r in g if np.isfinite(r.get("sweep_vol", np.nan))]
+        tv = sum(bool(r["tube_valid"]) for r in g)
+        tvc = sum(bool(r["tube_valid"]) for r in clear)
+        tvols = [r["tube_vol"] for r in g if np.isfinite(r.get("tube_vol", np.nan))]
         print(
             f"{name[:24]:24s} {len(g):3d} | {occ_t:7.1f} {fit_t:6.2f} {occ_t / fit_t:5.0f}x | {op:9d} {fp:9d} {fp / op:5.2f} | "
             f"{od:10.1f} {fd:10.3f} {within:4d}/{len(g):<3d} | {rt:6.1f} {rok:2d}/{len(g):<2d} {p_o:8.1f} {p_g:8.1f} "
             f"{p_o / p_g:5.2f} {np.median(per) if per else float('nan'):9.2f} {forced:8.1%} | {sw:3d}/{len(g):<3d} "
-            f"{bc:3d}/{len(g):<3d} {swc:3d}/{len(clear):<3d}  vol {min(vols, default=np.nan):.3f}..{max(vols, default=np.nan):.3f}"
+            f"{bc:3d}/{len(g):<3d} {swc:3d}/{len(clear):<3d}  vol {min(vols, default=np.nan):.3f}..{max(vols, default=np.nan):.3f} | "
+            f"tube 42.4x3.2 valid {tv}/{len(g)}, {tvc}/{len(clear)} of the curves clear of themselves, "
+            f"vol {min(tvols, default=np.nan):.4f}..{max(tvols, default=np.nan):.4f}"
         )
     print(
         "p95 ours/glob: pooled over all points of the set; med ratio: median over curves of "
         "(p95 ours / p95 global); >tol pts: share of points in forced stretches.\n"
         f"sweep ok: solid built, BRepCheck-valid and volume within {SWEEP_VOLUME_TOL:.1%} of pi r^2 L; BRepChk: "
-        "BRepCheck-valid only; ok|clear: sweep ok among curves with no self-clash closer than one OD."
+        "BRepCheck-valid only; ok|clear: sweep ok among curves with no self-clash closer than one OD.\n"
+        "tube 42.4x3.2: fabkernel.parts.tube.sweep_tube along the design curve, BRepCheck-valid; it refuses a "
+        "curve that comes back within one OD of itself (the tube would cross itself); vol = precise volume / "
+        "(annulus area x length)."
     )
 
 

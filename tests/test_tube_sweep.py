@@ -106,3 +106,31 @@ def test_real_mocap_marker_sweeps_valid():
     solid = sweep_tube(cl, "42.4x3.2", name="RELB")
     assert BRepCheck_Analyzer(solid.wrapped).IsValid()
     assert {f.geom_type.name for f in solid.faces()} == {"CYLINDER", "TORUS", "PLANE"}
+
+
+def _design_edge(P, r_min=150.0):
+    from fabkernel.curves.fit import fit
+
+    return fit(P, tol=0.5, r_min=r_min, name="free").edge
+
+
+def test_free_form_design_curve_sweeps_to_the_annulus_volume():
+    """Along a B-spline design curve (a helix, radius ~400 mm) the tube is valid and its volume
+    is the annulus area times the path length (Pappus; the helix never folds the tube)."""
+    from fabkernel.model import precise_volume
+
+    t = np.linspace(0.0, 3 * np.pi, 300)
+    edge = _design_edge(np.c_[400 * np.cos(t), 400 * np.sin(t), 60 * t])
+    solid = sweep_tube(edge, "42.4x3.2", name="helix")
+    assert BRepCheck_Analyzer(solid.wrapped).IsValid()
+    area = math.pi * (21.2**2 - 18.0**2)
+    assert precise_volume(solid, 1e-7) == pytest.approx(area * edge.length, rel=1e-3)
+
+
+def test_free_form_path_through_its_own_tube_is_refused_with_the_place():
+    # a loop whose second pass runs 20 mm beside the first: a 42.4 tube would cross itself
+    t = np.linspace(0.0, 2.2 * np.pi, 300)
+    P = np.c_[500 * np.cos(t), 500 * np.sin(t), 20 * t / (2 * np.pi)]
+    edge = _design_edge(P)
+    with pytest.raises(GeometryError, match=r"comes back through its own tube: s=\d+ and s=\d+ mm"):
+        sweep_tube(edge, "42.4x3.2", name="loop")

@@ -1,7 +1,8 @@
 """Tubes: a circular hollow section swept along a centreline, as a checked build123d Solid.
 
 The annulus (outside radius OD/2, inside OD/2 - wall) is placed at the start of the path,
-square to its tangent, and swept with ``BRepOffsetAPI_MakePipe`` in corrected-Frenet mode. For a
+square to its tangent, and swept with ``BRepOffsetAPI_MakePipe`` in corrected-Frenet mode
+(free-form paths: outer and inner circles by pipe shells, the bore cut from the rod). For a
 circle the frame mode does not change the surface; corrected Frenet keeps the frame from
 flipping on straights (where Frenet is undefined). Along line-arc centrelines OCC recognises
 the special cases, so the faces are exact cylinders and tori.
@@ -19,6 +20,11 @@ MIN_PATH_MM = 1e-3
 #: The path's radius must exceed the tube's outside radius by this fraction: at equality the
 #: inner skin of a bend degenerates to a point (spindle torus). BRepCheck does not see this.
 SELF_TOUCH_MARGIN = 1e-6
+#: Pipe shells along free-form paths: segments of the approximated skin (OCC's default of 30
+#: cannot follow a design curve with hundreds of knot spans) and its tolerances (3D mm,
+#: boundary mm, angular rad).
+PIPE_MAX_SEGMENTS = 5000
+PIPE_TOL_3D, PIPE_TOL_BOUND, PIPE_TOL_ANGULAR = 0.01, 1e-4, 1e-3
 #: Curvature of non-circular path edges is sampled at this many parameters per edge.
 CURVATURE_SAMPLES = 64
 
@@ -83,6 +89,46 @@ def _section(section, od, wall) -> tuple[str, float, float]:
     return f"{od:g}x{wall:g}", od, wall
 
 
+def _lines_and_arcs(wire) -> bool:
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.GeomAbs import GeomAbs_Circle, GeomAbs_Line
+
+    return all(BRepAdaptor_Curve(e.wrapped).GetType() in (GeomAbs_Line, GeomAbs_Circle) for e in wire.edges())
+
+
+def _refuse_self_crossing(wire, od: float, label: str) -> None:
+    """A free-form path (each of its edges) that comes back within one OD of itself would make
+    a tube through itself; the boolean that hollows such a pipe has run out of memory (24 GB) in OCC, so the
+    path is refused before, with the place."""
+    from fabkernel.curves.clearance import find_clashes
+
+    for edge in wire.edges():
+        clashes = find_clashes([edge], od)
+        if clashes:
+            c = clashes[0]
+            raise GeometryError(
+                f"{label}: the path comes back through its own tube: s={c.s_a:.0f} and s={c.s_b:.0f} mm are "
+                f"{c.distance:.1f} mm apart (< OD {od:g} mm) near {[round(x) for x in c.point_a]}; "
+                "split the curve there or use a smaller OD"
+            )
+
+
+def _pipe_solid(wire, circle):
+    """The solid swept by a circle along a free-form wire (pipe shell, discrete trihedron), or
+    None if OCC cannot close it."""
+    from OCP.BRepOffsetAPI import BRepOffsetAPI_MakePipeShell
+
+    mk = BRepOffsetAPI_MakePipeShell(wire.wrapped)
+    mk.SetDiscreteMode()
+    mk.SetMaxSegments(PIPE_MAX_SEGMENTS)
+    mk.SetTolerance(PIPE_TOL_3D, PIPE_TOL_BOUND, PIPE_TOL_ANGULAR)
+    mk.Add(circle.wrapped, False, False)
+    mk.Build()
+    if not mk.IsDone() or not mk.MakeSolid():
+        return None
+    return mk.Shape()
+
+
 def sweep_tube(path, section=None, *, od: float | None = None, wall: float | None = None, name: str | None = None):
     """Hollow tube of ``section`` (``"42.4x3.2"`` / :class:`~fabkernel.tables.CHS`, or ``od`` and
     ``wall`` in mm) swept along ``path`` (Edge, Wire, Centreline or ArcChain).
@@ -111,20 +157,32 @@ def sweep_tube(path, section=None, *, od: float | None = None, wall: float | Non
     tangent = wire.tangent_at(0.0)
     plane = Plane(origin=start, z_dir=tangent)
     ro, ri = od / 2.0, od / 2.0 - wall
+    free_form = not _lines_and_arcs(wire)
+    if free_form:
+        _refuse_self_crossing(wire, od, label)
     try:
         outer = Wire.make_circle(ro, plane)
         inner = Wire.make_circle(ri, plane)
-        face = Face(outer, [inner])
-        mp = BRepOffsetAPI_MakePipe(wire.wrapped, face.wrapped, GeomFill_IsCorrectedFrenet, False)
-        mp.Build()
-        ok = mp.IsDone()
+        if not free_form:
+            face = Face(outer, [inner])
+            mp = BRepOffsetAPI_MakePipe(wire.wrapped, face.wrapped, GeomFill_IsCorrectedFrenet, False)
+            mp.Build()
+            ok = mp.IsDone()
+            result = mp.Shape() if ok else None
+        else:
+            # free-form path (a design curve): MakePipe's corrected-Frenet law has crashed the
+            # process on B-splines with hundreds of spans; the pipe shell with a discrete
+            # trihedron sweeps outer and inner skins, and the bore is cut from the rod
+            rod, bore = _pipe_solid(wire, outer), _pipe_solid(wire, inner)
+            ok = rod is not None and bore is not None
+            result = Solid(rod).cut(Solid(bore)).wrapped if ok else None
     except Exception as exc:  # OCC raises Standard_Failure subclasses
         raise GeometryError(
             f"{label}: sweep failed along a {length:.0f} mm path ({exc}); use a larger CLR / r_min or a smaller OD"
         ) from exc
     if not ok:
         raise GeometryError(f"{label}: sweep failed along a {length:.0f} mm path; use a larger CLR / r_min or a smaller OD")
-    shape = Shape.cast(mp.Shape())
+    shape = Shape.cast(result)
     solids = shape.solids() if not isinstance(shape, Solid) else [shape]
     if len(solids) != 1:
         raise GeometryError(f"{label}: sweep gave {len(solids)} solids, expected 1; use a larger CLR / r_min or a smaller OD")
