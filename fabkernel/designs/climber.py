@@ -41,7 +41,7 @@ from ..parts import mass_kg
 from ..parts.cap import make_cap
 from ..parts.footing import FootingDesign, make_footing
 from ..parts.surface import SurfaceLayer, default_layers, protective_surface
-from ..parts.tube import sweep_tube
+from ..parts.tube import sweep_envelope, sweep_tube
 from ..project import Project
 from ..project import parameter_ranges
 from .stages import (
@@ -136,10 +136,10 @@ def _edge_section(sizes: Sizes, curve_name: str) -> tables.CHS:
 
 def _bend_and_sweep(job):
     """One edge tube: its line-arc centreline and swept solid (runs in a worker process)."""
-    name, edge, sec, bend_tol = job
+    name, edge, sec, bend_tol, plan = job
     pid = f"tube-{name}"
     try:
-        cl = line_arc_centreline(edge, section=sec, tol_bend=bend_tol)
+        cl = line_arc_centreline(edge, section=sec, tol_bend=bend_tol, plan=plan)
         return cl, sweep_tube(cl, sec, name=pid)
     except FabError as exc:
         return type(exc)(f"edge tube {pid} ({sec.name}): {exc}")
@@ -150,14 +150,18 @@ def _tube_parts(curves, sizes: Sizes, bend_tol: float, cache: BuildCache | None 
     bending tolerance: with a cache, tubes whose section did not change are reused."""
     cache = cache if cache is not None else BuildCache()
     tubes, caps, centrelines, solids = [], [], {}, {}
-    jobs = [(name, dc.edge, _edge_section(sizes, name), bend_tol) for name, dc in curves.items()]
-    keys = [("tube", curves_key, name, sec.name, bend_tol) for name, _, sec, _ in jobs]
+    # a tube of another size on the same design curve left its bend plan: the new die tries
+    # those IPs first (kept only if they still fit within tolerance, see line_arc_centreline)
+    jobs = [(name, dc.edge, _edge_section(sizes, name), bend_tol, cache.store.get(("bend-plan", curves_key, name, bend_tol)))
+            for name, dc in curves.items()]
+    keys = [("tube", curves_key, name, sec.name, bend_tol) for name, _, sec, _, _ in jobs]
     todo = [job for job, key in zip(jobs, keys) if key not in cache.store]
     for job, result in zip(todo, parallel_map(_bend_and_sweep, todo)):
         if isinstance(result, Exception):
             raise result
         cache.store[("tube", curves_key, job[0], job[2].name, bend_tol)] = result
-    for (name, _, sec, _), key in zip(jobs, keys):
+        cache.store[("bend-plan", curves_key, job[0], bend_tol)] = np.asarray(result[0].ips)
+    for (name, _, sec, _, _), key in zip(jobs, keys):
         result = cache.store[key]
         cl, solid = result
         pid = f"tube-{name}"
@@ -193,9 +197,10 @@ MAX_BRANCH_RATIO = 0.8
 
 
 class _LocalTubes:
-    """Short pieces of each edge tube around a point, for the saddle cuts: a boolean with three
-    edges of tube is a hundred times faster than with the whole bent tube, and the cut surface
-    is the same (the bar only ever touches the tube near its end point)."""
+    """Short pieces of each edge tube's envelope around a point, for the saddle cuts and the
+    footing rings: a boolean with three edges of rod is a hundred times faster than with the
+    whole bent tube, and the cut surface is the same (the bar only ever touches the tube near
+    its end point, the ring only inside its sphere)."""
 
     def __init__(self, centrelines: Mapping[str, Centreline], sections: Mapping[str, tables.CHS]):
         self.sections = sections
@@ -222,7 +227,7 @@ class _LocalTubes:
             hi += 1
         if (name, lo, hi) not in self.cache:
             piece = Wire(self.edges[name][lo:hi])
-            self.cache[(name, lo, hi)] = sweep_tube(piece, self.sections[name], name=f"tube-{name} near {tuple(p.round())}")
+            self.cache[(name, lo, hi)] = sweep_envelope(piece, self.sections[name].od, name=f"tube-{name}")
         return self.cache[(name, lo, hi)]
 
 

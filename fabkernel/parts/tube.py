@@ -202,4 +202,27 @@ def sweep_tube(path, section=None, *, od: float | None = None, wall: float | Non
     return solid
 
 
-__all__ = ["sweep_tube"]
+def sweep_envelope(path, od: float, *, name: str | None = None):
+    """The solid envelope (a rod of diameter ``od``) of a tube along a line-arc ``path``: the
+    cutting tool of saddle cuts and footing rings. Without a bore a boolean has half the
+    faces to intersect and leaves no plugs inside the tube."""
+    from build123d import Face, Plane, Shape, Solid, Wire
+    from OCP.BRepOffsetAPI import BRepOffsetAPI_MakePipe
+    from OCP.GeomFill import GeomFill_IsCorrectedFrenet
+
+    label = f"tube envelope {name + ' ' if name else ''}od {od:g}"
+    wire = _as_wire(path)
+    if not _lines_and_arcs(wire):
+        raise InputError(f"{label}: envelopes are made along line-arc centrelines; give a Centreline or its wire")
+    plane = Plane(origin=wire.position_at(0.0), z_dir=wire.tangent_at(0.0))
+    mp = BRepOffsetAPI_MakePipe(wire.wrapped, Face(Wire.make_circle(od / 2.0, plane)).wrapped,
+                                GeomFill_IsCorrectedFrenet, False)
+    mp.Build()
+    shape = Shape.cast(mp.Shape()) if mp.IsDone() else None
+    solids = [] if shape is None else (shape.solids() if not isinstance(shape, Solid) else [shape])
+    if len(solids) != 1:
+        raise GeometryError(f"{label}: sweep failed along a {wire.length:.0f} mm path")
+    return solids[0]
+
+
+__all__ = ["sweep_envelope", "sweep_tube"]
