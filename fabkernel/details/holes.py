@@ -52,7 +52,11 @@ def drill(solid, points: Sequence, direction, diameter: float, *, who: str = "dr
                     f"space them at least {dia + MIN_WEB_MM:g} mm or drill smaller"
                 )
     bb = solid.bounding_box()
-    reach = bb.diagonal + max(np.linalg.norm(p - np.array(tuple(bb.center()))) for p in pts)
+    # each drill reaches just past the solid's box along the hole direction: a drill as long as
+    # the box diagonal crosses the boxes of faces it never cuts (a bar's saddle ends) and makes
+    # the boolean test them all
+    corners = np.array([[x, y, z] for x in (bb.min.X, bb.max.X) for y in (bb.min.Y, bb.max.Y) for z in (bb.min.Z, bb.max.Z)])
+    reach = max(float(np.abs((corners - p) @ u).max()) for p in pts) + dia
     drills = [rod(tuple(p - reach * u), tuple(p + reach * u), dia / 2) for p in pts]
     out = checked_solid(solid.cut(*drills), who, "drilled solid")
     walls = _hole_faces(out, dia / 2)
