@@ -136,12 +136,13 @@ def pursue(points: np.ndarray, r_min: float, margin: float = PURSUIT_RADIUS_MARG
     turn = h / r_walk
     dturn = turn * h / (PURSUIT_RAMP_SHARE * r_min)
     omega = np.zeros(3)  # rotation of the heading per step (axis * angle)
-    # how far ahead a turn by phi must start: the fillet's tangent length r tan(phi/2)
+    # distances ahead at which the movement is inspected for turns to start early
     x_ahead = np.arange(1, n_ant + 1) * hd
 
     y = D[0].copy()
-    d = T[min(int(L0 / hd), nD - 1)] if nD > 1 else np.array([1.0, 0.0, 0.0])
-    d = _unit(D[min(int(L0 / hd), nD - 1)] - D[0]) if np.linalg.norm(D[min(int(L0 / hd), nD - 1)] - D[0]) > 0 else d
+    # first heading: towards the movement one look-ahead on (its tangent if that is no chord)
+    first = D[min(int(L0 / hd), nD - 1)] - D[0]
+    d = _unit(first) if np.linalg.norm(first) > 0 else T[0]
     j = 0  # foot index on D
     out = [y.copy()]
     feet = [0.0]
