@@ -31,7 +31,12 @@ OD = 42.4
 TOL_BEND = 10.0  # mm, rotary-draw fit tolerance
 TOL_ROLL = 5.0  # mm, roll-bending fit tolerance
 R_MIN = 3 * OD  # mm, tightest roll radius
-DESIGN_MIN_RADIUS = 3 * OD  # design curves are smoothed until no tighter than this
+#: Design curves are smoothed until no tighter than this. Not the CLR itself: a rotary-draw
+#: tube follows a sustained turn of radius R with bends of CLR c and clamp straights L between
+#: them only if each bend turns theta = L / (R - c); at R = 3 x OD (= c) that is no finite
+#: angle, and 2 of the 82 curves found no centreline within 10 mm (a 15 mm tolerance did not
+#: help either). At 5 x OD = c + L each bend turns 1 rad (57 deg): a curve a bender can follow.
+DESIGN_MIN_RADIUS = 5 * OD
 
 
 def mocap_dir() -> Path:
