@@ -15,6 +15,7 @@ stand-in that the lead will replace with the real one.
 
 from __future__ import annotations
 
+from _common import mocap_dir
 from fabkernel.motion import thesis_points
 
 import argparse
@@ -22,7 +23,6 @@ import math
 import os
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -37,13 +37,6 @@ R_MIN = 3 * OD  # mm, tightest roll radius
 #: angle, and 2 of the 82 curves found no centreline within 10 mm (a 15 mm tolerance did not
 #: help either). At 5 x OD = c + L each bend turns 1 rad (57 deg): a curve a bender can follow.
 DESIGN_MIN_RADIUS = 5 * OD
-
-
-def mocap_dir() -> Path:
-    env = os.environ.get("FABKERNEL_MOCAP_DIR")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
 
 
 _thesis_points = thesis_points  # fabkernel.motion: cleaned and decimated as in the thesis

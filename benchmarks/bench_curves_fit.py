@@ -14,12 +14,11 @@ OCC curve + KD-tree (an upper bound), refined with GeomAPI_ProjectPointOnCurve n
 
 from __future__ import annotations
 
+from _common import mocap_dir
 from fabkernel.motion import thesis_points
 
-import os
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -29,13 +28,6 @@ TUBE_OD = 42.4  # mm
 R_MIN = 3 * TUBE_OD  # 127.2 mm, tube-shop bend radius
 ROD_RADIUS = TUBE_OD / 2  # the sweep check uses a solid rod of the outer radius
 SWEEP_VOLUME_TOL = 0.025  # OCC's pipe volumes of good rods come out up to ~1.7 % high
-
-
-def mocap_dir() -> Path:
-    env = os.environ.get("FABKERNEL_MOCAP_DIR")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
 
 
 _thesis_points = thesis_points  # fabkernel.motion: cleaned and decimated as in the thesis

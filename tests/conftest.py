@@ -1,8 +1,11 @@
-"""Shared fixtures: the real recordings in ../shared/data/mocap (FABKERNEL_MOCAP_DIR overrides)."""
+"""Shared fixtures: the real recordings in ../shared/data/mocap (FABKERNEL_MOCAP_DIR overrides),
+and the benchmark scripts as modules."""
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -13,6 +16,23 @@ def mocap_dir() -> Path:
     if env:
         return Path(env)
     return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
+
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def load_benchmark(name: str):
+    """A benchmark script as a module (tests reuse its pipelines and baselines); its folder goes
+    on sys.path first, as when it runs as a script, so its ``from _common import`` works."""
+    if name in sys.modules:
+        return sys.modules[name]
+    if str(BENCHMARKS) not in sys.path:
+        sys.path.insert(0, str(BENCHMARKS))
+    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def _recording(name: str) -> Path:

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import math
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from conftest import load_benchmark, mocap_dir
 from fabkernel.curves.biarc import biarc_chain
 from fabkernel.errors import GeometryError, InputError
 
@@ -118,26 +117,12 @@ def test_few_points_rejected():
         biarc_chain(spiral(3), r_min=200.0, tol=1.0)
 
 
-def _mocap_dir() -> Path:
-    env = os.environ.get("FABKERNEL_MOCAP_DIR")
-    return Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
-
-
-def _bench():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("bench_bending", Path(__file__).resolve().parents[1] / "benchmarks" / "bench_bending.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 @pytest.mark.slow
 def test_real_mocap_curve():
-    folder = _mocap_dir()
+    folder = mocap_dir()
     if not (folder / "85_02.c3d").exists():
         pytest.skip("mocap recordings not present")
-    bench = _bench()
+    bench = load_benchmark("bench_bending")
     pts = bench._thesis_points(folder / "85_02.c3d")
     D = bench._design_curve(pts["LWRA"])
     ch = biarc_chain(D, r_min=3 * OD, tol=5.0, od=OD)

@@ -11,7 +11,6 @@ numbers to ezc3d.
 
 from __future__ import annotations
 
-import os
 import struct
 from pathlib import Path
 
@@ -20,20 +19,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from conftest import mocap_dir
 from fabkernel.errors import C3DError
 from fabkernel.motion.c3d import RawC3D, read_c3d
 
 
-def _mocap_dir() -> Path:
-    env = os.environ.get("FABKERNEL_MOCAP_DIR")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
-
-
-SOURCES = [_mocap_dir() / "85_02.c3d", _mocap_dir() / "HDM_mm_01-02_03_120.c3d"]
+SOURCES = [mocap_dir() / "85_02.c3d", mocap_dir() / "HDM_mm_01-02_03_120.c3d"]
 pytestmark = pytest.mark.skipif(
-    not all(p.is_file() for p in SOURCES), reason=f"sample recordings absent from {_mocap_dir()}"
+    not all(p.is_file() for p in SOURCES), reason=f"sample recordings absent from {mocap_dir()}"
 )
 
 _CACHE: dict[int, tuple[bytes, list[tuple[int, int]]]] = {}

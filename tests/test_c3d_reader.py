@@ -12,19 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import mocap_dir
 from fabkernel.errors import C3DError, FabError
 from fabkernel.motion import c3d as c3dmod
 from fabkernel.motion.c3d import RawC3D, read_c3d, validate_c3d
 
 
-def _mocap_dir() -> Path:
-    env = os.environ.get("FABKERNEL_MOCAP_DIR")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
-
-
-MOCAP = _mocap_dir()
+MOCAP = mocap_dir()
 CMU = MOCAP / "85_02.c3d"
 HDM = MOCAP / "HDM_mm_01-02_03_120.c3d"
 

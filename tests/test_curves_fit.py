@@ -9,14 +9,13 @@ from __future__ import annotations
 
 from fabkernel.motion import thesis_points
 
-import os
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from conftest import load_benchmark, mocap_dir
 from fabkernel.curves.fit import DesignCurve, FitReport, fit
 from fabkernel.errors import GeometryError, InputError
 
@@ -203,17 +202,12 @@ def test_bad_input_is_value_error():
 
 
 # --- real recordings -------------------------------------------------------------------------
-def _mocap_dir() -> Path:
-    env = os.environ.get("FABKERNEL_MOCAP_DIR")
-    return Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
-
-
 _thesis_points = thesis_points  # fabkernel.motion: cleaned and decimated as in the thesis
 
 
 @pytest.fixture(scope="module")
 def recordings():
-    d = _mocap_dir()
+    d = mocap_dir()
     files = ["85_02.c3d", "HDM_mm_01-02_03_120.c3d"]
     if not all((d / f).exists() for f in files):
         pytest.skip(f"recordings not in {d}")
@@ -273,23 +267,12 @@ def test_real_r_min(recordings, label):
     assert c.report.max_dev >= d.max() - 0.05
 
 
-def _global_smoothing():
-    """The benchmark's baseline: one smoothing weight for the whole curve until r >= r_min."""
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_curves_fit.py"
-    spec = importlib.util.spec_from_file_location("bench_curves_fit", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.global_smoothing
-
-
 @pytest.mark.slow
 def test_real_r_min_is_local_against_global_smoothing(recordings):
     """Rounding only where the movement turns too tight keeps most of it: the pooled p95
     deviation is a fraction of what one smoothing weight for the whole curve needs (the
     benchmark asks <= 0.25 over all 82 curves; a local smoothing penalty reached 0.8-0.9)."""
-    glob = _global_smoothing()
+    glob = load_benchmark("bench_curves_fit").global_smoothing  # one weight for the whole curve
     ours, base = [], []
     data = recordings["85_02.c3d"]
     for label in ["LFRM", "RELB", "RFHD"]:

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import math
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 from build123d import Edge, Wire
 from OCP.BRepCheck import BRepCheck_Analyzer
 
+from conftest import load_benchmark, mocap_dir
 from fabkernel.curves.bending import centreline_from_ips, line_arc_centreline
 from fabkernel.errors import GeometryError, InputError
 from fabkernel.parts.tube import sweep_tube
@@ -84,21 +83,12 @@ def test_bad_tube_input():
         sweep_tube("not a path", "42.4x3.2")
 
 
-def _mocap_dir() -> Path:
-    env = os.environ.get("FABKERNEL_MOCAP_DIR")
-    return Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
-
-
 @pytest.mark.slow
 def test_real_mocap_marker_sweeps_valid():
-    folder = _mocap_dir()
+    folder = mocap_dir()
     if not (folder / "85_02.c3d").exists():
         pytest.skip("mocap recordings not present")
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("bench_bending", Path(__file__).resolve().parents[1] / "benchmarks" / "bench_bending.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_benchmark("bench_bending")
     pts = bench._thesis_points(folder / "85_02.c3d")
     D = bench._design_curve(pts["RELB"])
     cl = line_arc_centreline(D, section="42.4x3.2", tol_bend=10.0)
