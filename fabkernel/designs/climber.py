@@ -149,7 +149,7 @@ def _tube_parts(curves, sizes: Sizes, bend_tol: float, cache: BuildCache | None 
     """Edge tubes and their caps. A tube depends only on its design curve, its section and the
     bending tolerance: with a cache, tubes whose section did not change are reused."""
     cache = cache if cache is not None else BuildCache()
-    tubes, caps, centrelines, solids = [], [], {}, {}
+    tubes, caps, centrelines = [], [], {}
     # a tube of another size on the same design curve left its bend plan: the new die tries
     # those IPs first (kept only if they still fit within tolerance, see line_arc_centreline)
     jobs = [(name, dc.edge, _edge_section(sizes, name), bend_tol, cache.store.get(("bend-plan", curves_key, name, bend_tol)))
@@ -167,7 +167,6 @@ def _tube_parts(curves, sizes: Sizes, bend_tol: float, cache: BuildCache | None 
         pid = f"tube-{name}"
         table = cl.bend_table()
         centrelines[name] = cl
-        solids[name] = solid
         tubes.append(Part(
             pid, "edge_tube", MATERIAL_TUBE, solid, sec.name, cl.wire,
             {"cut_length_mm": table.cut_length_mm, "developed_length_mm": cl.length, "bends": cl.n_bends,
@@ -180,7 +179,7 @@ def _tube_parts(curves, sizes: Sizes, bend_tol: float, cache: BuildCache | None 
         for end, (p, q) in (("start", (pts[0], pts[1])), ("end", (pts[-1], pts[-2]))):
             d = p - q
             caps.append(make_cap(sec, tuple(p), tuple(d / np.linalg.norm(d)), id=f"cap-{name}-{end}"))
-    return tubes, caps, centrelines, solids
+    return tubes, caps, centrelines
 
 
 #: a bar meets a tube at no less than this angle to its axis: flatter, the saddle cut runs
@@ -408,7 +407,7 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
     curves = progress.stage("curves: fit design curves", lambda: cache.get(ckey, lambda: curve_stage(project, motion))[0], cached=hit)
     st = project.structure
     sizes = sizes_for(st.edge_radius_mm, st.grip_diameter_mm)
-    tubes, caps, centrelines, solids = progress.stage(
+    tubes, caps, centrelines = progress.stage(
         "parts: edge tubes and caps", lambda: _tube_parts(curves, sizes, project.curves.bend_tol_mm, cache, ckey))
     omitted: list[str] = []
     narrowed: set[str] = set()
