@@ -508,13 +508,22 @@ def _fit_rounded(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.nda
     us = sp.wrap(us) if pt.periodic else np.clip(us, sp.breaks[0], sp.breaks[-1])
     C = sp(us)
     reach = int(np.ceil(FIT_ROUND_FOOT_WINDOW * r_min / ds))
-    base = np.searchsorted(us, u0)
-    cand = base[:, None] + np.arange(-reach, reach + 1)[None, :]
-    cand = np.mod(cand, len(us)) if pt.periodic else np.clip(cand, 0, len(us) - 1)
-    d2 = ((C[cand] - pb.X[:, None, :]) ** 2).sum(axis=2)
-    u = us[cand[np.arange(len(u0)), d2.argmin(axis=1)]]
+    near, _ = _nearest_in_window(C, pb.X, np.searchsorted(us, u0), reach, 0, len(us) - 1, wrap=pt.periodic)
+    u = us[near]
     pb.du_max = np.full(len(u), ds)
     return sp, u
+
+
+def _nearest_in_window(S: np.ndarray, X: np.ndarray, start: np.ndarray, reach: int, lo: int, hi: int,
+                       wrap: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """For each point X[i], the index of the nearest of the samples S[start[i] - reach ..
+    start[i] + reach] (clipped to [lo, hi], or wrapped round all of S) and its distance."""
+    cand = start[:, None] + np.arange(-reach, reach + 1)[None, :]
+    cand = np.mod(cand, len(S)) if wrap else np.clip(cand, lo, hi)
+    d2 = ((S[cand] - X[:, None, :]) ** 2).sum(axis=2)
+    rows = np.arange(len(X))
+    best = d2.argmin(axis=1)
+    return cand[rows, best], np.sqrt(d2[rows, best])
 
 
 def _rounded_problem(pb: _Problem, r_min: float, margin: float) -> tuple[_Problem, np.ndarray, np.ndarray]:
@@ -545,12 +554,7 @@ def _rounded_problem(pb: _Problem, r_min: float, margin: float) -> tuple[_Proble
     # own foot reaches the point
     f0 = pu.foot_index(s_pts)
     reach = int(np.ceil(FIT_ROUND_FOOT_WINDOW * r_min / pu.h))
-    off = np.arange(-reach, reach + 1)
-    cand = np.clip(f0[:, None] + off[None, :], lap0, lap1)
-    d2 = ((Y[cand] - X[:, None, :]) ** 2).sum(axis=2)
-    best = d2.argmin(axis=1)
-    foot = cand[np.arange(n), best]
-    e = np.sqrt(d2[np.arange(n), best])
+    foot, e = _nearest_in_window(Y, X, f0, reach, lap0, lap1)
 
     step = max(int(round(FIT_ROUND_TARGET_STEP * r_min / pu.h)), 1)
     keep = np.arange(lap0, lap1 + (0 if pb.periodic else 1), step)
