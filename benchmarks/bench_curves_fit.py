@@ -112,31 +112,22 @@ def sweep_check(edge, radius: float, length: float) -> dict:
     curve (radii ~1 mm) is still BRepCheck-valid with a volume 20-30 % off, so ``ok`` asks
     for a solid, BRepCheck and the volume within SWEEP_VOLUME_TOL.
     """
-    from OCP.BRepAdaptor import BRepAdaptor_Curve
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeWire
+    from build123d import Plane, Wire
     from OCP.BRepCheck import BRepCheck_Analyzer
     from OCP.BRepGProp import BRepGProp
-    from OCP.BRepOffsetAPI import BRepOffsetAPI_MakePipeShell
     from OCP.GProp import GProp_GProps
-    from OCP.gp import gp_Ax2, gp_Circ, gp_Dir, gp_Pnt, gp_Vec
+
+    from fabkernel.parts.tube import _pipe_solid  # the pipe shell sweep_tube uses on free-form paths
 
     out = {"built": False, "valid": False, "vol": float("nan"), "ok": False}
-    ad = BRepAdaptor_Curve(edge.wrapped)
-    p, v = gp_Pnt(), gp_Vec()
-    ad.D1(ad.FirstParameter(), p, v)
-    circle = BRepBuilderAPI_MakeEdge(gp_Circ(gp_Ax2(p, gp_Dir(v)), radius)).Edge()
-    mk = BRepOffsetAPI_MakePipeShell(BRepBuilderAPI_MakeWire(edge.wrapped).Wire())
-    mk.SetDiscreteMode()
-    mk.SetMaxSegments(5000)  # default 30 cannot follow a curve with hundreds of knot spans
-    mk.SetTolerance(0.01, 1e-4, 1e-3)
-    mk.Add(BRepBuilderAPI_MakeWire(circle).Wire(), False, False)
+    wire = Wire([edge])
+    circle = Wire.make_circle(radius, Plane(origin=wire.position_at(0.0), z_dir=wire.tangent_at(0.0)))
     try:
-        mk.Build()
-        if not mk.IsDone() or not mk.MakeSolid():
-            return out
+        shape = _pipe_solid(wire, circle)
     except Exception:
         return out
-    shape = mk.Shape()
+    if shape is None:
+        return out
     out["built"] = True
     g = GProp_GProps()
     BRepGProp.VolumeProperties_s(shape, g)
@@ -148,7 +139,8 @@ def sweep_check(edge, radius: float, length: float) -> dict:
 
 def tube_check(edge, length: float) -> tuple[bool, float]:
     """The issue's check: a 42.4 x 3.2 tube swept along the design curve with fabkernel's own
-    sweep (corrected Frenet pipe of the annulus). (BRepCheck valid, volume / (A L))."""
+    sweep (pipe shells of the outer and inner circle, the bore cut from the rod).
+    (BRepCheck valid, volume / (A L))."""
     from OCP.BRepCheck import BRepCheck_Analyzer
 
     from fabkernel.errors import FabError
