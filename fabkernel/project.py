@@ -8,15 +8,14 @@ recording bundled with fabkernel.
 
 from __future__ import annotations
 
-import csv
 import tomllib
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
+from .datafiles import package_csv
 from .errors import FileError
 from .samples import sample_path
 
@@ -36,10 +35,8 @@ class Range:
 
 @lru_cache(maxsize=1)
 def parameter_ranges() -> Mapping[str, Range]:
-    text = resources.files("fabkernel").joinpath("data/parameter_ranges.csv").read_text(encoding="utf-8")
-    rows = [line for line in text.splitlines() if line.strip() and not line.startswith("#")]
     out = {}
-    for row in csv.DictReader(rows):
+    for row in package_csv("fabkernel", "data/parameter_ranges.csv"):
         out[row["field"]] = Range(row["field"], float(row["min"]), float(row["max"]), row["unit"], row["source"])
     return MappingProxyType(out)
 

@@ -16,17 +16,16 @@ they take the project's grip diameter instead (and the BOM says so).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 from dataclasses import dataclass, field
 from functools import lru_cache
-from importlib import resources
 from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..datafiles import package_csv
 from .. import tables
 from ..choreography import GroundPath
 from ..curves.bending import Centreline, line_arc_centreline
@@ -76,9 +75,8 @@ COLOUR_CAP = (0.8, 0.1, 0.1)
 
 @lru_cache(maxsize=1)
 def ratio_table() -> Mapping[str, float]:
-    text = resources.files("fabkernel.parts").joinpath("data/climber_ratios.csv").read_text(encoding="utf-8")
-    rows = [line for line in text.splitlines() if line.strip() and not line.startswith("#")]
-    return MappingProxyType({r["element"]: float(r["ratio"]) for r in csv.DictReader(rows)})
+    rows = package_csv("fabkernel.parts", "data/climber_ratios.csv")
+    return MappingProxyType({r["element"]: float(r["ratio"]) for r in rows})
 
 
 @dataclass(frozen=True)

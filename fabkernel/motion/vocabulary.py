@@ -8,12 +8,13 @@ aliases other labelling schemes give the same spot.
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from types import MappingProxyType
 from typing import Mapping
+
+from ..datafiles import csv_rows
 
 
 @dataclass(frozen=True)
@@ -48,9 +49,8 @@ class Vocabulary:
 
 
 def _parse(text: str) -> Vocabulary:
-    rows = [line for line in text.splitlines() if line.strip() and not line.startswith("#")]
     markers = []
-    for row in csv.DictReader(rows):
+    for row in csv_rows(text):
         markers.append(
             Marker(
                 number=int(row["number"]),

@@ -25,13 +25,12 @@ list of support heights.
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
 from functools import cache
-from importlib import resources
 from typing import Sequence
 
+from fabkernel.datafiles import package_csv
 from fabkernel import tables
 from fabkernel.errors import GeometryError, InputError
 from fabkernel.model import Part
@@ -93,10 +92,8 @@ class _SizeRow:
 
 @cache
 def _size_rows() -> tuple[_SizeRow, ...]:
-    text = resources.files("fabkernel.parts").joinpath("data", _CSV).read_text(encoding="utf-8")
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     rows = []
-    for r in csv.DictReader(lines):
+    for r in package_csv("fabkernel.parts", f"data/{_CSV}"):
         rows.append(
             _SizeRow(
                 float(r["edge_od_mm"]), r["post"], r["sleeve"], float(r["plate_diameter_mm"]), float(r["plate_thickness_mm"])

@@ -19,14 +19,13 @@ area and volume (area x thickness).
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from functools import cache
-from importlib import resources
 from typing import Sequence
 
 import numpy as np
 
+from fabkernel.datafiles import package_csv
 from fabkernel.errors import GeometryError, InputError
 from fabkernel.model import Part, shape_is_valid
 
@@ -74,9 +73,8 @@ class SurfaceLayer:
 @cache
 def default_layers() -> tuple[SurfaceLayer, ...]:
     """The layers of ``surfacing_layers.csv``, top to bottom."""
-    text = resources.files("fabkernel.parts").joinpath("data", _CSV).read_text(encoding="utf-8")
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    return tuple(SurfaceLayer(r["key"], r["material"], float(r["thickness_mm"])) for r in csv.DictReader(lines))
+    rows = package_csv("fabkernel.parts", f"data/{_CSV}")
+    return tuple(SurfaceLayer(r["key"], r["material"], float(r["thickness_mm"])) for r in rows)
 
 
 def _points(values, what: str, min_dims: int = 2) -> np.ndarray:

@@ -15,14 +15,13 @@ Bending defaults are derived from the outside diameter:
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from functools import cache
-from importlib import resources
 from types import MappingProxyType
 from typing import Mapping
 
+from fabkernel.datafiles import package_csv
 from fabkernel.errors import InputError
 
 #: Steel density used for the mass column (kg/m3), as stated in the CSV's source line.
@@ -92,9 +91,7 @@ class CHS:
 
 @cache
 def _load() -> tuple[tuple[CHS, ...], Mapping[str, CHS]]:
-    text = resources.files(__package__).joinpath(_CSV_NAME).read_text(encoding="utf-8")
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    rows = list(csv.DictReader(lines))
+    rows = package_csv(__package__, _CSV_NAME)
     sections = []
     for row in rows:
         s = CHS(float(row["od_mm"]), float(row["wall_mm"]), float(row["mass_kg_per_m"]))
