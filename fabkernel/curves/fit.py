@@ -238,8 +238,7 @@ class _Problem:
     """Data, parameters and penalty weights of one fit."""
 
     def __init__(self, P: np.ndarray, k: int, periodic: bool, tol: float):
-        self.X = P  # the cleaned points: what deviations are measured against
-        self.T = P  # the fitting targets: X, locally rounded where r_min asks
+        self.X = P  # the points fitted, and what deviations are measured against
         self.k = k
         self.periodic = periodic
         self.tol = tol
@@ -262,11 +261,9 @@ class _Problem:
             n_spans = max(n_spans, self.k + 1)
         return np.linspace(0.0, self.U, n_spans + 1)
 
-    def solve(self, sp: _Spline, u: np.ndarray, lam: np.ndarray, w=None) -> _Spline:
-        """(Weighted) least squares + per-span bending penalty ``lam`` (mm^3 per span)."""
+    def solve(self, sp: _Spline, u: np.ndarray, lam: np.ndarray) -> _Spline:
+        """Least squares + per-span bending penalty ``lam`` (mm^3 per span)."""
         A = sp.design(u)
-        if w is not None:
-            A = sps.diags(np.sqrt(w)) @ A
         # Gauss-Legendre on each span, exact for |B''|^2 of the degree
         g, gw = np.polynomial.legendre.leggauss(max(self.k - 1, 1))
         b = sp.breaks
@@ -278,7 +275,7 @@ class _Problem:
         D2 = sp.design_d2(uq)
         G = D2.T @ sps.diags(wq) @ D2
         N = (A.T @ A + G).tocsc()
-        rhs = A.T @ (self.T if w is None else self.T * np.sqrt(w)[:, None])
+        rhs = A.T @ self.X
         try:
             Pl = spsolve(N, rhs)
         except Exception as exc:  # pragma: no cover - SuperLU failures are rare
@@ -288,9 +285,9 @@ class _Problem:
             raise GeometryError("least-squares system is singular")
         return sp.with_poles(Pl)
 
-    def correct(self, sp: _Spline, u: np.ndarray, steps: int = FIT_PARAM_STEPS, X=None) -> np.ndarray:
-        """Newton steps projecting each target on the curve near its current parameter."""
-        X = self.T if X is None else X
+    def correct(self, sp: _Spline, u: np.ndarray, steps: int = FIT_PARAM_STEPS) -> np.ndarray:
+        """Newton steps projecting each point on the curve near its current parameter."""
+        X = self.X
         for _ in range(steps):
             c = sp(u)
             d1 = sp(u, 1)
@@ -307,8 +304,8 @@ class _Problem:
             u = np.where(better, un, u)
         return u
 
-    def residual(self, sp: _Spline, u: np.ndarray, X=None) -> np.ndarray:
-        return np.linalg.norm(sp(u) - (self.T if X is None else X), axis=1)
+    def residual(self, sp: _Spline, u: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(sp(u) - self.X, axis=1)
 
 
 def _insert_knots(sp: _Spline, spans: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -384,8 +381,8 @@ def _arc_length_table(sp: _Spline, per_span: int = 16) -> tuple[np.ndarray, np.n
 
 def _deviations(pb: _Problem, sp: _Spline, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Distance of each point to the curve near its own parameter (projection, >= true dist)."""
-    u = pb.correct(sp, u, steps=4, X=pb.X)
-    return pb.residual(sp, u, X=pb.X), u
+    u = pb.correct(sp, u, steps=4)
+    return pb.residual(sp, u), u
 
 
 def _forced_stretches(dev, u, tol, sp, table) -> tuple[ForcedStretch, ...]:
