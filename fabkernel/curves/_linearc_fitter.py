@@ -18,14 +18,16 @@ from fabkernel.curves._linearc_geom import (
 from fabkernel.errors import GeometryError
 
 
-#: Bound on the reduce pass: a bend deletion whose optimiser has not brought the local objective
+#: Bounds on the reduce pass: a bend deletion whose optimiser has not brought the local objective
 #: (deviation plus penalties) below factor x aim after that many evaluations is given up.
-#: Measured: on the 14 climber curves (tol 40 mm; 203 deletion attempts, 20 successes) every
-#: successful deletion was below 3.2 x aim after 50 evaluations, on the mocap benchmark
-#: (tol 10 mm) one was at 4.3 x aim and still succeeded after 600; half the failing ones on the
-#: climber curves were above 7 x aim. A factor of 10 keeps a wide margin. Giving up only loses
-#: a deletion (a bend stays): tolerance and clamp are unaffected.
-REDUCE_SCREEN = ((50, 10.0),)
+#: Measured on the 14 climber curves at both edge sizes (tol 40 mm; 616 attempts, 73 succeed)
+#: and the 82 mocap benchmark curves (tol 10 mm; 679 attempts, 56 succeed): the slowest
+#: successful deletion was at 7.3 x aim after 50 evaluations, 3.7 after 100 and 2.7 after 150,
+#: each bound below leaves a factor of 1.3 or more above that. Failing deletions are the bulk of
+#: the fit's time (nine of ten attempts fail, most after the optimiser's full budget); these
+#: bounds stop 35-47 % of all their evaluations and lost no success on either set. Giving up
+#: only loses a deletion (a bend stays): tolerance and clamp are unaffected.
+REDUCE_SCREEN = ((50, 10.0), (100, 5.0), (150, 3.5))
 
 
 class _Hopeless(Exception):
