@@ -82,3 +82,30 @@ def test_accepts_edges_and_arrays():
 def test_bad_min_distance():
     with pytest.raises(InputError, match="min_distance"):
         find_clashes([_line(0.0)], 0.0)
+
+
+def _brute_polyline_distance(P, Q, n=400):
+    """Closest distance of two polylines by dense sampling of every segment (for checking)."""
+    def dense(X):
+        t = np.linspace(0.0, 1.0, n)[:, None, None]
+        return (X[:-1][None] + t * np.diff(X, axis=0)[None]).reshape(-1, 3)
+
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(dense(Q)).query(dense(P))
+    return float(d.min())
+
+
+def test_polylines_refined_exactly():
+    """Arrays are polylines: the clash distance is their true closest distance (between segment
+    interiors here, where no vertex or sample lies), to well under the sampling step."""
+    rng = np.random.default_rng(7)
+    x = np.linspace(0.0, 1000.0, 9)  # 125 mm segments: samples alone would miss by millimetres
+    for _ in range(5):
+        P = np.c_[x, rng.normal(0, 20, 9), rng.normal(0, 20, 9)]
+        Q = np.c_[rng.normal(500, 20, 9), x - 500.0, 60.0 + rng.normal(0, 20, 9)]
+        (c,) = find_clashes([P, Q], 120.0, self_check=False)
+        brute = _brute_polyline_distance(P, Q)
+        assert c.distance <= brute + 1e-9
+        assert c.distance == pytest.approx(brute, abs=0.02)
+        assert np.linalg.norm(np.subtract(c.point_a, c.point_b)) == pytest.approx(c.distance, abs=1e-6)

@@ -3,8 +3,9 @@
 :func:`find_clashes` samples every curve densely (spacing a quarter of ``min_distance``),
 finds sample pairs closer than ``min_distance`` plus the sampling slack with
 ``scipy.spatial.cKDTree``, keeps one pair per passage (the closest, suppressing its arc-length
-neighbourhood), and refines it to the true closest pair of points by a bounded 2-D
-minimisation on the curves themselves. A curve is also checked against itself, ignoring pairs
+neighbourhood), and refines it to the true closest pair of points: on polylines exactly, segment
+against segment in closed form; on splines and edges by a bounded 2-D minimisation on the curves
+themselves. A curve is also checked against itself, ignoring pairs
 less than ``pi * min_distance`` apart along the arc (a bend of that length cannot bring a tube
 back onto itself).
 """
@@ -65,6 +66,9 @@ class Clash:
 class _Curve:
     """Uniform view of a DesignCurve, a build123d Edge or an (N, 3) polyline."""
 
+    #: for an (N, 3) polyline, its points and their arc lengths (its parameter): None otherwise
+    polyline: tuple[np.ndarray, np.ndarray] | None = None
+
     def __init__(self, obj, index: int):
         self.index = index
         self.name = f"curve {index}"
@@ -101,6 +105,7 @@ class _Curve:
         if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2 or not np.isfinite(P).all():
             raise InputError(f"find_clashes: curve {index} has shape {P.shape}; pass (N >= 2, 3) finite points")
         s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))]
+        self.polyline = (P, s)
         self.periodic = False
         self.lo, self.hi = 0.0, float(s[-1])
         self._eval = lambda u: np.stack(
@@ -144,6 +149,54 @@ def _refine(ca: _Curve, cb: _Curve, ua: float, ub: float, same: bool):
     res = minimize(f, x0=[ua, ub], bounds=bounds, method="L-BFGS-B", options={"ftol": 1e-14, "gtol": 1e-10})
     x = res.x if res.fun <= f([ua, ub]) else np.array([ua, ub])
     return float(x[0]), float(x[1]), float(np.sqrt(f(x)))
+
+
+def _segment_pairs(P0, P1, Q0, Q1):
+    """Closest points of segment pairs P0P1, Q0Q1 ((M, 3) each): their parameters s, t in [0, 1]
+    and the distances. Minimises |P0 + s d1 - Q0 - t d2| over the unit square: the unclamped
+    minimum of the quadratic, clamped onto an edge, then the other parameter re-optimised."""
+    d1, d2, r = P1 - P0, Q1 - Q0, P0 - Q0
+    a = np.einsum("ij,ij->i", d1, d1)
+    e = np.einsum("ij,ij->i", d2, d2)
+    b = np.einsum("ij,ij->i", d1, d2)
+    c = np.einsum("ij,ij->i", d1, r)
+    f = np.einsum("ij,ij->i", d2, r)
+    tiny = 1e-18
+    det = a * e - b * b
+    s = np.where(det > tiny * np.maximum(a * e, tiny), (b * f - c * e) / np.where(det > 0, det, 1.0), 0.0)
+    s = np.clip(s, 0.0, 1.0)
+    t = np.where(e > tiny, (b * s + f) / np.where(e > tiny, e, 1.0), 0.0)
+    a_safe = np.where(a > tiny, a, 1.0)
+    s = np.where(t < 0.0, np.clip(-c / a_safe, 0.0, 1.0), np.where(t > 1.0, np.clip((b - c) / a_safe, 0.0, 1.0), s))
+    s = np.where(a > tiny, s, 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    gap = (P0 + s[:, None] * d1) - (Q0 + t[:, None] * d2)
+    return s, t, np.sqrt(np.einsum("ij,ij->i", gap, gap))
+
+
+def _refine_polylines(ca: _Curve, cb: _Curve, ua: float, ub: float, same: bool):
+    """Closest pair near (ua, ub) of two polylines, exactly: every pair of their segments within
+    three sample spacings of the start pair, segment to segment in closed form."""
+    (P, sp), (Q, sq) = ca.polyline, cb.polyline  # type: ignore[misc]
+
+    def near(s, u, du):
+        lo = max(int(np.searchsorted(s, u - 3 * du, side="right")) - 1, 0)
+        hi = min(int(np.searchsorted(s, u + 3 * du, side="left")), len(s) - 1)
+        return np.arange(lo, max(hi, lo + 1))
+
+    ka, kb = np.meshgrid(near(sp, ua, ca.du), near(sq, ub, cb.du), indexing="ij")
+    ka, kb = ka.ravel(), kb.ravel()
+    if same:
+        # a curve against itself: only pairs of segments apart along it (not one segment with itself)
+        keep = ka != kb
+        ka, kb = ka[keep], kb[keep]
+        if not len(ka):
+            return ua, ub, float(np.linalg.norm(ca(np.array([ua]))[0] - cb(np.array([ub]))[0]))
+    s, t, d = _segment_pairs(P[ka], P[ka + 1], Q[kb], Q[kb + 1])
+    m = int(np.argmin(d))
+    u_a = sp[ka[m]] + s[m] * (sp[ka[m] + 1] - sp[ka[m]])
+    u_b = sq[kb[m]] + t[m] * (sq[kb[m] + 1] - sq[kb[m]])
+    return float(u_a), float(u_b), float(d[m])
 
 
 def _arc_at(c: _Curve, u: float) -> float:
@@ -217,7 +270,8 @@ def find_clashes(curves, min_distance: float, *, self_check: bool = True) -> lis
             # one passage = one connected set of close pairs in (arc on a, arc on b)
             for members in _passages(ca, cb, i, j, 2.5 * spacing):
                 k = members[np.argmin(d[members])]
-                ua, ub, dist = _refine(ca, cb, ca.u[i[k]], cb.u[j[k]], same)
+                refine = _refine_polylines if ca.polyline is not None and cb.polyline is not None else _refine
+                ua, ub, dist = refine(ca, cb, ca.u[i[k]], cb.u[j[k]], same)
                 if dist >= min_distance:
                     continue
                 pa = ca(np.array([ua]))[0]
