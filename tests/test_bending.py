@@ -343,22 +343,3 @@ def test_edge_sampling_is_dense_and_uniform():
     # every point lies on the curve (chord sag of <= 1 mm chords on this curve)
     for p in D[:: max(len(D) // 40, 1)]:
         assert e.distance_to(tuple(p)) < 1e-2
-
-
-def test_a_bend_plan_carries_over_to_a_smaller_die_and_is_checked():
-    """A rebuild with a smaller tube keeps the bends of the earlier plan when they still fit:
-    same IPs, the new die's CLR, every clamp kept, within tol (measured independently). A plan
-    that does not fit the new die (a far bigger tube: fillets overlap) is refitted."""
-    tol = 10.0
-    D = wave()
-    big = line_arc_centreline(D, section="48.3x3.2", tol_bend=0.7 * tol)  # leaves room for the change
-    small = line_arc_centreline(D, section="42.4x3.2", tol_bend=tol, plan=big.ips)
-    assert np.allclose(small.ips, big.ips) and small.n_bends == big.n_bends
-    assert small.clr == pytest.approx(3 * 42.4) and small.min_inner_straight >= 2 * 42.4 - 1e-9
-    d1, d2 = independent_deviation(wave(n=20000), small.wire)
-    assert max(d1, d2) <= tol + 0.01
-    # a plan made for a 42.4 tube is no plan for a 114.3 one: CLR 343 fillets do not fit it
-    huge = line_arc_centreline(D, section="114.3x4.0", tol_bend=40.0, plan=small.ips)
-    assert huge.clr == pytest.approx(3 * 114.3) and huge.min_inner_straight >= 2 * 114.3 - 1e-9
-    assert huge.deviation.max <= 40.0
-    assert not (len(huge.ips) == len(small.ips) and np.allclose(huge.ips, small.ips))

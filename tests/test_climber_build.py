@@ -22,12 +22,19 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
+def stage_cache():
+    from fabkernel.designs.stages import BuildCache
+
+    return BuildCache()
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory, stage_cache):
     from fabkernel.designs.climber import build_climber
 
     out = tmp_path_factory.mktemp("climber") / "out"
     project = load_project(EXAMPLE)
-    build = build_climber(project)
+    build = build_climber(project, cache=stage_cache)
     from fabkernel.export import write_all
 
     files = write_all(build.model, out)
@@ -150,6 +157,41 @@ def test_preview_is_a_picture(built):
     _, out, _ = built
     img = mpimg.imread(out / "preview.png")
     assert img.shape[:2] == (1000, 1600) and img[..., :3].std() > 0.02
+
+
+def test_a_rebuild_is_the_build(built, stage_cache):
+    """After the edge radius changes, the rebuild reuses the motion and curve stages and the
+    unchanged tubes, and makes exactly the parts a fresh build of the changed project makes:
+    no part depends on what was built before."""
+    import dataclasses
+
+    from fabkernel.designs.climber import build_climber
+
+    build, _, _ = built
+    project = build.project
+    changed = dataclasses.replace(project, structure=dataclasses.replace(project.structure, edge_radius_mm=35.0))
+    warm = build_climber(changed, cache=stage_cache)
+    assert warm.curves is build.curves and warm.motion is build.motion  # reused, not refitted
+    cold = build_climber(changed)
+    assert warm.curves is not cold.curves
+    # the change reaches the tubes: the upper edges take a smaller section, the lower keep theirs
+    before = {p.id: p.section for p in build.model.parts if p.family == "edge_tube"}
+    after = {p.id: p.section for p in warm.model.parts if p.family == "edge_tube"}
+    assert any(before[k] != after[k] for k in after) and any(before[k] == after[k] for k in after)
+    assert [p.id for p in warm.model.parts] == [p.id for p in cold.model.parts]
+    assert warm.omitted == cold.omitted and warm.clashes == cold.clashes
+    for a, b in zip(warm.model.parts, cold.model.parts):
+        assert (a.family, a.section) == (b.family, b.section), a.id
+        assert set(a.quantities) == set(b.quantities), a.id
+        for k, v in a.quantities.items():
+            if isinstance(v, float):
+                assert v == pytest.approx(b.quantities[k], rel=1e-9, abs=1e-9), (a.id, k)
+            elif isinstance(v, (int, str)):
+                assert v == b.quantities[k], (a.id, k)
+        if a.shape is not None:
+            assert precise_volume(a.shape) == pytest.approx(precise_volume(b.shape), rel=1e-9), a.id
+    for name, cl in warm.centrelines.items():
+        assert np.array_equal(cl.ips, cold.centrelines[name].ips) and cl.clr == cold.centrelines[name].clr, name
 
 
 def test_bad_project_leaves_nothing(tmp_path):

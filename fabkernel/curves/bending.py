@@ -338,7 +338,6 @@ def line_arc_centreline(
     clamp: float | None = None,
     tol_bend: float,
     reduce: bool = True,
-    plan=None,
 ) -> Centreline:
     """Fit a rotary-draw centreline (lines and arcs of radius ``clr``) to a design curve.
 
@@ -347,33 +346,13 @@ def line_arc_centreline(
     and must be one of the dies of :func:`fabkernel.tables.allowed_clrs`; ``clamp`` (shortest
     straight between bends) defaults to 2 x OD. The result is within ``tol_bend`` (mm) of the
     design curve both ways, verified after construction; otherwise :class:`GeometryError`.
-
-    ``plan``: the IPs of an earlier centreline of the same design curve (another die, e.g. after
-    the tube size changed). If they still make a centreline with this die that keeps every
-    clamp straight and stays within ``tol_bend`` both ways, that centreline is returned as it is
-    -- same bends, new radii; if they only fillet, the fit moves them from there (no greedy
-    pass, no bend reduction); if the new die's fillets do not fit them at all, the fit starts
-    from scratch.
     """
     tol = _check_positive("tol_bend", tol_bend, "give the allowed deviation in mm, e.g. tol_bend=10")
     od, clr, clamp, sec = _resolve_die(od, section, clr, clamp)
     D = design_points(design, min(DESIGN_SPACING_MM, tol / 2.0))
-    if plan is not None:
-        try:
-            cl = centreline_from_ips(plan, clr=clr, clamp=clamp, od=od, section=sec, design=D)
-        except FabError:
-            cl = None
-        if cl is not None and cl.min_inner_straight >= clamp - 1e-9 and cl.deviation.max <= tol:
-            return cl
-    if plan is not None and cl is not None:
-        # the plan's bends, moved to suit the new die: no greedy pass, and no reduction (the
-        # plan was reduced when it was made)
-        ips = np.asarray(plan, float)
-        reduce = False
-    else:
-        greedy = _Greedy(D, clr, clamp, tol, tol * TOL_MARGIN)
-        length = float(np.linalg.norm(np.diff(D, axis=0), axis=1).sum())
-        ips = greedy.run(budget=int(10 * length / max(clamp, 0.5 * clr)) + 200)
+    greedy = _Greedy(D, clr, clamp, tol, tol * TOL_MARGIN)
+    length = float(np.linalg.norm(np.diff(D, axis=0), axis=1).sum())
+    ips = greedy.run(budget=int(10 * length / max(clamp, 0.5 * clr)) + 200)
     fit = _Fitter(D, clr, clamp, tol, ips=ips)
     budget = 4 * fit.n + 50
     fit.repair(budget)

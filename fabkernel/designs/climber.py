@@ -134,10 +134,10 @@ def _edge_section(sizes: Sizes, curve_name: str) -> tables.CHS:
 
 def _bend_and_sweep(job):
     """One edge tube: its line-arc centreline and swept solid (runs in a worker process)."""
-    name, edge, sec, bend_tol, plan = job
+    name, edge, sec, bend_tol = job
     pid = f"tube-{name}"
     try:
-        cl = line_arc_centreline(edge, section=sec, tol_bend=bend_tol, plan=plan)
+        cl = line_arc_centreline(edge, section=sec, tol_bend=bend_tol)
         return cl, sweep_tube(cl, sec, name=pid)
     except FabError as exc:
         return type(exc)(f"edge tube {pid} ({sec.name}): {exc}")
@@ -148,18 +148,16 @@ def _tube_parts(curves, sizes: Sizes, bend_tol: float, cache: BuildCache | None 
     bending tolerance: with a cache, tubes whose section did not change are reused."""
     cache = cache if cache is not None else BuildCache()
     tubes, caps, centrelines = [], [], {}
-    # a tube of another size on the same design curve left its bend plan: the new die tries
-    # those IPs first (kept only if they still fit within tolerance, see line_arc_centreline)
-    jobs = [(name, dc.edge, _edge_section(sizes, name), bend_tol, cache.store.get(("bend-plan", curves_key, name, bend_tol)))
-            for name, dc in curves.items()]
-    keys = [("tube", curves_key, name, sec.name, bend_tol) for name, _, sec, _, _ in jobs]
+    # a tube of another size is fitted afresh, not moved from the old tube's bends: a part
+    # depends on its inputs only, never on what was built before (a rebuild equals a build)
+    jobs = [(name, dc.edge, _edge_section(sizes, name), bend_tol) for name, dc in curves.items()]
+    keys = [("tube", curves_key, name, sec.name, bend_tol) for name, _, sec, _ in jobs]
     todo = [job for job, key in zip(jobs, keys) if key not in cache.store]
     for job, result in zip(todo, parallel_map(_bend_and_sweep, todo)):
         if isinstance(result, Exception):
             raise result
         cache.store[("tube", curves_key, job[0], job[2].name, bend_tol)] = result
-        cache.store[("bend-plan", curves_key, job[0], bend_tol)] = np.asarray(result[0].ips)
-    for (name, _, sec, _, _), key in zip(jobs, keys):
+    for (name, _, sec, _), key in zip(jobs, keys):
         result = cache.store[key]
         cl, solid = result
         pid = f"tube-{name}"
