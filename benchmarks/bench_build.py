@@ -16,6 +16,7 @@ from pathlib import Path
 
 from fabkernel.designs.climber import build_climber
 from fabkernel.designs.stages import BuildCache, Progress
+from fabkernel.parallel import shutdown
 from fabkernel.project import load_project
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "climber.toml"
@@ -38,6 +39,7 @@ def main() -> None:
     warm = build_climber(changed, cache=cache, progress=Progress())
     t_warm = time.perf_counter() - t
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    shutdown()  # the session's workers: a child's peak counts once it has exited
     rss_workers = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     print(f"\n{'run':<44}{'s':>8}{'ratio':>8}  parts")
     print(f"{'baseline: cold build' + (' + export' if export else ''):<44}{t_cold:>8.1f}{1.0:>8.2f}  {len(cold.model)}")

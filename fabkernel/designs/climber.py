@@ -17,6 +17,7 @@ they take the project's grip diameter instead (and the BOM says so).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from dataclasses import dataclass, field
 from functools import lru_cache
 from types import MappingProxyType
@@ -51,8 +52,8 @@ from .stages import (
     curve_stage,
     motion_key,
     motion_stage,
-    parallel_map,
 )
+from ..parallel import Pending, parallel_map, parallel_map_async, start_workers
 
 #: rails of the two climbing grids and the two sides with supports only (thesis 4.2.2)
 GRID_LOWER = ("RHEE", "RKNE", "RFWT", "RSHO")  # right lower body
@@ -204,13 +205,15 @@ class _LocalTubes:
             name: [np.array([tuple(e.position_at(t)) for t in np.linspace(0.0, 1.0, 9)]) for e in edges]
             for name, edges in self.edges.items()
         }
+        # what a piece's solid depends on: the centreline's bend points and die, and the OD
+        self.geometry = {name: (hashlib.sha1(np.ascontiguousarray(cl.ips, float).tobytes()).hexdigest(), cl.clr,
+                                sections[name].od) for name, cl in centrelines.items()}
         self.cache: dict[tuple[str, int, int], object] = {}
 
-    def near(self, name: str, p, reach: float = 0.0) -> object:
-        """The tube around point ``p``: the nearest edge of its centreline and one on each
-        side, and more until both ends lie at least ``reach`` from ``p``."""
-        from build123d import Wire
-
+    def piece(self, name: str, p, reach: float = 0.0) -> tuple[str, int, int]:
+        """(tube, first edge, last edge + 1) of the piece around point ``p``: the nearest edge of
+        its centreline and one on each side, and more until both ends lie at least ``reach``
+        from ``p``."""
         p = np.asarray(p, float)
         smp = self.samples[name]
         d = [float(np.linalg.norm(x - p, axis=1).min()) for x in smp]
@@ -220,10 +223,21 @@ class _LocalTubes:
             lo -= 1
         while hi < len(smp) and np.linalg.norm(smp[hi - 1][-1] - p) < reach:
             hi += 1
-        if (name, lo, hi) not in self.cache:
-            piece = Wire(self.edges[name][lo:hi])
-            self.cache[(name, lo, hi)] = sweep_envelope(piece, self.sections[name].od, name=f"tube-{name}")
-        return self.cache[(name, lo, hi)]
+        return name, lo, hi
+
+    def key(self, piece: tuple[str, int, int]) -> tuple:
+        """A key that changes whenever the piece's solid would."""
+        return piece + self.geometry[piece[0]]
+
+    def near(self, name: str, p, reach: float = 0.0) -> object:
+        """The solid envelope of :meth:`piece` (made once per piece)."""
+        from build123d import Wire
+
+        piece = self.piece(name, p, reach)
+        if piece not in self.cache:
+            _, lo, hi = piece
+            self.cache[piece] = sweep_envelope(Wire(self.edges[name][lo:hi]), self.sections[name].od, name=f"tube-{name}")
+        return self.cache[piece]
 
 
 def _tangent(rail: np.ndarray, p) -> np.ndarray:
@@ -244,19 +258,11 @@ def _branch_section(section: tables.CHS, tube_ods: tuple[float, float]) -> table
     return max(fits, key=lambda c: (c.od, -abs(c.wall - section.wall)))
 
 
-#: the tubes the bars of the build under way land on; set in each bar worker by _bar_init
-_BAR_CONTEXT: dict[str, object] = {}
-
-
-def _bar_init(local, rails) -> None:
-    _BAR_CONTEXT.update(local=local, rails=rails)
-
-
-def _make_bar(job):
-    """One bar (runs in a worker process): ('bar', Part, note) or ('omit', reason)."""
+def _make_bar(job, context):
+    """One bar (runs in a worker process): ('bar', Part, note) or ('omit', reason).
+    ``context``: the tubes the bars land on (_LocalTubes) and their axis samples by name."""
     b, wanted, family, drill = job
-    local: _LocalTubes = _BAR_CONTEXT["local"]  # type: ignore[assignment]
-    rails = _BAR_CONTEXT["rails"]
+    local, rails = context
     radii = {name: sec.radius for name, sec in local.sections.items()}
     section = _branch_section(wanted, (2 * radii[b.rails[0]], 2 * radii[b.rails[1]]))
     note = None
@@ -290,16 +296,17 @@ def _make_bar(job):
     return ("bar", part, note)
 
 
-def _bar_parts(jobs, local: "_LocalTubes", rails, omitted: list, narrowed: set) -> list[Part]:
-    """Saddle-cut bars, made in parallel. A bar that would meet its tube too flat, too short to
+def _start_bars(jobs, local: "_LocalTubes", rails) -> Pending:
+    """Saddle-cut bars, made on the workers while this process goes on (see _collect_bars)."""
+    return parallel_map_async(_make_bar, jobs, context=(local, rails))
+
+
+def _collect_bars(pending: Pending, omitted: list, narrowed: set) -> list[Part]:
+    """The bars started by _start_bars. A bar that would meet its tube too flat, too short to
     be a bar, or that the kernel cannot make is left out and listed in ``omitted`` with why --
     never made badly, never dropped silently."""
-    try:
-        results = parallel_map(_make_bar, jobs, initializer=_bar_init, initargs=(local, rails))
-    finally:
-        _BAR_CONTEXT.clear()
     out = []
-    for r in results:
+    for r in pending.result():
         if r[0] == "omit":
             omitted.append(r[1])
             continue
@@ -345,9 +352,10 @@ LOW_POINT_BANDS_MM = (200.0, 150.0, 100.0, 70.0, 50.0, 30.0, 15.0)
 
 
 def _footings(project: Project, ground: GroundPath, rails: Mapping[str, np.ndarray], local: "_LocalTubes",
-              sizes: Sizes, ground_z: float):
+              sizes: Sizes, ground_z: float, cache: BuildCache):
     """Supports at the lowest points of the tube axes (``rails``: name -> samples), one per
-    division of the path (thesis 4.2.3), all served by one telescopic footing design."""
+    division of the path (thesis 4.2.3), all served by one telescopic footing design. A footing
+    whose design, place and joined pieces of tube are as in an earlier build is reused."""
     count = project.footings.count
     flat = sorted((float(p[i, 2]), name, i) for name, p in rails.items() for i in range(len(p)))
     stations = ground.at((np.arange(count) + 0.5) / count * ground.length)
@@ -379,8 +387,12 @@ def _footings(project: Project, ground: GroundPath, rails: Mapping[str, np.ndarr
         reach = design.ring_radius + max(s.radius for s in (sizes.edge_lower, sizes.edge_upper))
         # the ring is cut by the short pieces of tube around it (as the saddle cuts are): the
         # same surfaces inside the sphere, a far smaller boolean than with whole bent tubes
-        joined = [local.near(n, p, 2.0 * reach) for n, pts in rails.items() if np.linalg.norm(pts - p, axis=1).min() <= reach]
-        parts.extend(make_footing(design, tuple(p), ground_z, joined, id=f"footing-{k}"))
+        pieces = [local.piece(n, p, 2.0 * reach) for n, pts in rails.items() if np.linalg.norm(pts - p, axis=1).min() <= reach]
+        key = ("footing", k, design, tuple(map(float, p)), ground_z, tuple(local.key(q) for q in pieces))
+        if key not in cache.store:
+            joined = [local.near(n, p, 2.0 * reach) for n, _, _ in pieces]
+            cache.store[key] = make_footing(design, tuple(p), ground_z, joined, id=f"footing-{k}")
+        parts.extend(cache.store[key])
     return parts, design
 
 
@@ -395,6 +407,9 @@ def _surface(project: Project, ground: GroundPath, combined_points: np.ndarray, 
 def build_climber(project: Project, *, cache: BuildCache | None = None, progress: Progress | None = None) -> ClimberBuild:
     cache = cache if cache is not None else BuildCache()
     progress = progress or Progress(enabled=False)
+    # the parts stages run on worker processes: start them now, they import the kernel while
+    # the motion and curve stages run here
+    start_workers()
     mkey = motion_key(project)
     hit = mkey in cache.store
     motion = progress.stage("motion: load, clean, place", lambda: cache.get(mkey, lambda: motion_stage(project))[0], cached=hit)
@@ -410,8 +425,6 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
     samples = {name: cl.sample() for name, cl in centrelines.items()}
     local = _LocalTubes(centrelines, {name: _edge_section(sizes, name) for name in centrelines})
 
-    clashes = progress.stage("check: clearance between edge tubes", lambda: _tube_clashes(samples, local.sections))
-
     def grids():
         g_lo = ladder_grid("grid-lower", _rails(samples, GRID_LOWER), m=st.grid_m, n=st.grid_n, body="lower")
         g_up = ladder_grid("grid-upper", _rails(samples, GRID_UPPER), m=st.grid_m, n=st.grid_n, body="upper")
@@ -421,18 +434,26 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
                 + [(b, sizes.grid_upper, "grid_bar", True) for b in g_up.bars]
                 + [(b, sizes.bar_lower, "vertical_bar", False) for b in s_lo]
                 + [(b, sizes.bar_upper, "vertical_bar", False) for b in s_up])
-        parts = _bar_parts(jobs, local, samples, omitted, narrowed)
         ropes = [Part(r.id, "rope", MATERIAL_ROPE, None, None, None,
                       {"length_mm": r.length, "rope_rings": len(r.points)}) for g in (g_lo, g_up) for r in g.ropes]
-        return parts, ropes
-    bars, ropes = progress.stage("parts: grids, supports, ropes", grids)
-    depth = project.surface.ewf_mm + project.surface.geotextile_mm + project.surface.gravel_mm
-    ground = motion.choreography.path
-    footings, fdesign = progress.stage(
-        "parts: footings", lambda: _footings(project, ground, samples, local, sizes, -depth))
-    combined = motion.choreography.combined
-    pts = np.concatenate(list(samples.values()) + [combined.positions[combined.valid]])
-    surface, layers = progress.stage("parts: protective surface", lambda: _surface(project, ground, pts, 0.0))
+        return _start_bars(jobs, local, samples), ropes
+    # the bars (most of the kernel work after the tubes) are cut on the workers while this
+    # process checks the clearances and makes the footings and the surface
+    pending, ropes = progress.stage("parts: grids, supports, ropes (bars sent to the workers)", grids)
+    try:
+        clashes = progress.stage("check: clearance between edge tubes", lambda: _tube_clashes(samples, local.sections))
+        depth = project.surface.ewf_mm + project.surface.geotextile_mm + project.surface.gravel_mm
+        ground = motion.choreography.path
+        footings, fdesign = progress.stage(
+            "parts: footings", lambda: _footings(project, ground, samples, local, sizes, -depth, cache))
+        combined = motion.choreography.combined
+        pts = np.concatenate(list(samples.values()) + [combined.positions[combined.valid]])
+        surface, layers = progress.stage("parts: protective surface", lambda: _surface(project, ground, pts, 0.0))
+        bars = progress.stage("parts: bars, saddle-cut and drilled (waiting for the workers)",
+                              lambda: _collect_bars(pending, omitted, narrowed))
+    except BaseException:
+        pending.cancel()  # a failed build does not keep the workers busy
+        raise
     model = Model(
         project.name,
         tuple(tubes + caps + bars + ropes + footings + [surface]),

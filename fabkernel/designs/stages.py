@@ -17,34 +17,6 @@ from ..motion import CleanParams, DESIGN_MARKERS, clean, load, trajectories
 from ..project import Project
 
 
-def parallel_map(fn: Callable, items: list, *, initializer: Callable | None = None, initargs: tuple = (),
-                 workers: int | None = None) -> list:
-    """``[fn(x) for x in items]`` on up to ``workers`` processes (default: the machine's cores, or
-    the environment variable FABKERNEL_WORKERS; 1 runs in this process).
-
-    The kernel work of one part does not depend on another's and OCC holds the GIL, so processes
-    are the way to use both cores. They are *spawned*, not forked: build123d runs every boolean
-    on OCC's thread pool, and a child forked from a process whose pool has run waits forever on
-    threads it does not have (seen: a rebuild hanging in its first saddle cut). ``initializer``
-    receives ``initargs`` once per worker; results come back pickled (build123d shapes pickle
-    through BRep). A script that builds in parallel needs the usual ``if __name__ == "__main__"``.
-    """
-    import multiprocessing
-    import os
-    from concurrent.futures import ProcessPoolExecutor
-
-    if workers is None:
-        workers = int(os.environ.get("FABKERNEL_WORKERS", "0")) or os.cpu_count() or 1
-    if workers <= 1 or len(items) <= 1:
-        if initializer is not None:
-            initializer(*initargs)
-        return [fn(x) for x in items]
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=ctx,
-                             initializer=initializer, initargs=initargs) as pool:
-        return list(pool.map(fn, items, chunksize=max(1, len(items) // (8 * workers))))
-
-
 class Progress:
     """Prints one line per stage with its time, to stderr (or nowhere)."""
 
