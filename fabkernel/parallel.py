@@ -16,6 +16,7 @@ pickle through BRep). A script that builds in parallel needs the usual
 
 from __future__ import annotations
 
+import atexit
 import itertools
 import os
 import pickle
@@ -26,6 +27,7 @@ _POOL: tuple[Any, int] | None = None
 #: per worker process: the context of the map under way, by its token (only the latest is kept)
 _CONTEXT: dict[int, Any] = {}
 _TOKENS = itertools.count(1)
+_EXIT_HOOKED = False
 #: a map sends its items in up to this many chunks per worker: enough to even out parts of
 #: unequal cost, few enough that the context travels only a few times
 CHUNKS_PER_WORKER = 8
@@ -46,7 +48,7 @@ def _import_kernel() -> None:
 
 
 def _pool(workers: int):
-    global _POOL
+    global _POOL, _EXIT_HOOKED
     if _POOL is not None and _POOL[1] == workers:
         return _POOL[0]
     shutdown()
@@ -55,6 +57,11 @@ def _pool(workers: int):
 
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
                                initializer=_import_kernel)
+    if not _EXIT_HOOKED:
+        # stopped before the interpreter tears its modules down (else the executor's own
+        # clean-up runs too late and complains)
+        atexit.register(shutdown)
+        _EXIT_HOOKED = True
     _POOL = (pool, workers)
     return pool
 

@@ -154,6 +154,8 @@ def _tube_parts(curves, sizes: Sizes, bend_tol: float, cache: BuildCache | None 
     jobs = [(name, dc.edge, _edge_section(sizes, name), bend_tol) for name, dc in curves.items()]
     keys = [("tube", curves_key, name, sec.name, bend_tol) for name, _, sec, _ in jobs]
     todo = [job for job, key in zip(jobs, keys) if key not in cache.store]
+    # longest design curves first (their fits take longest): the workers finish together
+    todo.sort(key=lambda job: -job[1].length)
     for job, result in zip(todo, parallel_map(_bend_and_sweep, todo)):
         if isinstance(result, Exception):
             raise result
