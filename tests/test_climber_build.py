@@ -84,9 +84,13 @@ def test_counts_follow_the_design_rules(built):
     planned = 2 * 3 * (st.grid_m - 1) + 2 * 3 * (st.support_divisions - 1)
     made = len(m.family("grid_bar")) + len(m.family("vertical_bar"))
     assert made + len(build.omitted) == planned
-    # closer to the movement, the design curves leave more bars too flat on their tubes
-    # (43 of 60 in the example); most are still made
-    assert made >= 0.7 * planned
+    kinds = ("would pass through tube-", "meets its tube at", "between the tubes")
+    assert all(any(k in why for k in kinds) for why in build.omitted), build.omitted
+    # the example's limbs cross each other's grids: 20 of 60 bars are made, 23 would run through
+    # another tube, 14 meet theirs too flat, 3 are too short; both grids and both sides keep bars
+    assert made >= planned / 4
+    for prefix in ("grid-lower", "grid-upper", "support-lower", "support-upper"):
+        assert any(p.id.startswith(prefix) for p in m.family("grid_bar") + m.family("vertical_bar")), prefix
 
 
 def test_sections_follow_the_ratio_table(built):
@@ -108,6 +112,43 @@ def test_tubes_follow_their_design_curves(built):
 
         d, _ = cKDTree(cl.sample(5.0)).query(design)
         assert d.max() <= tol + 5.0  # sampled at 5 mm: chord error below that
+
+
+def test_bars_end_on_their_tubes_and_enter_none(built):
+    """Every bar ends on the outside of both tubes it joins (thesis 4.2.4: welded on the main
+    structure) and shares no volume with any tube: not its own (the bars are cut with short
+    pieces of the tubes' envelopes; here they meet the whole bent tubes), and not a third one
+    it would run through (such bars are left out and listed)."""
+    from build123d import Solid
+
+    from fabkernel.curves._linearc_geom import dist_to_polyline
+    from fabkernel.parts import section_of
+
+    build, _, _ = built
+    tubes = {p.id: p for p in build.model.parts if p.family == "edge_tube"}
+    bars = build.model.family("grid_bar") + build.model.family("vertical_bar")
+    assert bars
+
+    def boxes_meet(a, b):
+        return (a.min.X <= b.max.X and b.min.X <= a.max.X and a.min.Y <= b.max.Y and b.min.Y <= a.max.Y
+                and a.min.Z <= b.max.Z and b.min.Z <= a.max.Z)
+
+    for bar in bars:
+        own = [f"tube-{n}" for n in bar.id.split("-") if f"tube-{n}" in tubes]
+        assert len(own) == 2, bar.id
+        corners = np.array([tuple(v.center()) for v in bar.shape.vertices()])
+        for name in own:  # the cut ends lie on the tube's outer surface
+            cl = build.centrelines[name.removeprefix("tube-")]
+            radius = section_of(tubes[name].section, name).radius
+            gap = np.abs(dist_to_polyline(corners, cl.sample()) - radius).min()
+            assert gap < 0.05, (bar.id, name, gap)
+        box = bar.shape.bounding_box()
+        for name, tube in tubes.items():
+            if not boxes_meet(box, tube.shape.bounding_box()):
+                continue
+            common = Solid(bar.shape.wrapped).intersect(Solid(tube.shape.wrapped))
+            shared = sum(s.volume for s in common.solids()) if common is not None else 0.0
+            assert shared <= 1e-6 * bar.shape.volume, (bar.id, name, shared)
 
 
 def test_tube_clashes_are_real_overlaps(built):
@@ -206,3 +247,29 @@ def test_bad_project_leaves_nothing(tmp_path):
         from fabkernel.designs.climber import build_climber
 
         build_climber(project)
+
+
+def test_a_bar_through_a_third_tube_is_refused_with_the_place():
+    """The passage check on constructed tubes: a straight bar between two parallel tubes runs
+    inside each for the sum of the radii from its ends (the reach its cutting piece covers);
+    a third tube across its middle is steel it would pass through."""
+    from types import SimpleNamespace
+
+    from fabkernel.designs.climber import BAR_AXIS_STEP_MM, _bar_passage
+
+    x = np.linspace(0.0, 1000.0, 501)
+    line = lambda y, z=0.0: np.c_[x, np.full_like(x, y), np.full_like(x, z)]  # noqa: E731
+    rails = {"A": line(0.0), "B": line(800.0)}
+    radii = {"A": 38.05, "B": 21.2}
+    bar = SimpleNamespace(id="bar-1", rails=("A", "B"), p0=(500.0, 0.0, 0.0), p1=(500.0, 800.0, 0.0))
+    reach = _bar_passage(bar, 13.45, rails, radii)
+    for got, r in zip(reach, (radii["A"], radii["B"])):
+        assert 2 * (r + 13.45) <= got <= 2 * (r + 13.45) + BAR_AXIS_STEP_MM
+    # a tube along z through (500, 400) crosses the bar's middle
+    rails["C"] = np.c_[np.full_like(x, 500.0), np.full_like(x, 400.0), x - 500.0]
+    radii["C"] = 21.2
+    why = _bar_passage(bar, 13.45, rails, radii)
+    assert isinstance(why, str) and "tube-C" in why and "bar-1" in why
+    # one beside it, clear of the bar's surface, is no obstacle
+    rails["C"][:, 0] += 13.45 + 21.2 + 1.0
+    assert not isinstance(_bar_passage(bar, 13.45, rails, radii), str)

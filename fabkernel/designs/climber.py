@@ -30,6 +30,7 @@ from ..datafiles import package_csv
 from .. import tables
 from ..choreography import GroundPath
 from ..curves.bending import Centreline, line_arc_centreline
+from ..curves._linearc_geom import dist_to_polyline
 from ..curves.clearance import find_clashes
 from ..curves.fit import DesignCurve
 from ..details.holes import drill_part
@@ -280,8 +281,12 @@ def _make_bar(job, context):
               for r, q in zip(b.rails, (b.p0, b.p1))]
     if min(angles) < MIN_BAR_ANGLE_DEG:
         return ("omit", f"{b.id}: meets its tube at {min(angles):.0f} deg (< {MIN_BAR_ANGLE_DEG:g})")
+    passage = _bar_passage(b, section.radius, rails, radii)
+    if isinstance(passage, str):
+        return ("omit", passage)
     try:
-        ends = (local.near(b.rails[0], b.p0), local.near(b.rails[1], b.p1))
+        # each end is cut by the piece of its tube that holds all of the bar inside that tube
+        ends = tuple(local.near(r, q, reach) for r, q, reach in zip(b.rails, (b.p0, b.p1), passage))
         solid, cut = bar_between(b.p0, b.p1, section, ends_on=ends)
         part = Part(b.id, family, MATERIAL_TUBE, solid, section.name, None,
                     {"cut_length_mm": cut, "axis_length_mm": b.length, "mass_kg": mass_kg(solid.volume)}, COLOUR_BAR)
@@ -296,6 +301,45 @@ def _make_bar(job, context):
     # a fresh Solid on the same B-rep: boolean results carry an OCC history that does not pickle
     part = dataclasses.replace(part, shape=type(part.shape)(part.shape.wrapped))
     return ("bar", part, note)
+
+
+#: the bar's axis is followed in steps of this length (mm) when checking where it runs inside
+#: or beside a tube
+BAR_AXIS_STEP_MM = 2.0
+
+
+def _bar_passage(b, bar_radius: float, rails: Mapping[str, np.ndarray], radii: Mapping[str, float]):
+    """How far the bar runs inside each of its two tubes, as the reach (mm, from its end point)
+    that the cutting piece of that tube must cover; or, if the bar would also cross a tube
+    anywhere else -- a third tube, or one of its own where it comes back -- why it is left out.
+
+    The bar (a cylinder of ``bar_radius``) and a tube overlap where the bar's axis comes within
+    the sum of their radii of the tube's axis. From each end that holds for a first stretch
+    (the bar starts on the tube's axis); the saddle cut removes it, if the cutting piece of the
+    tube reaches past it. Anywhere else the bar would pass through steel: no cut can fix that.
+    """
+    a, c = np.asarray(b.p0, float), np.asarray(b.p1, float)
+    length = float(np.linalg.norm(c - a))
+    s = np.append(np.arange(0.0, length, BAR_AXIS_STEP_MM), length)
+    X = a + np.outer(s / length, c - a)
+    stretch = {}
+    for name, axis_pts in rails.items():
+        close = dist_to_polyline(X, axis_pts) < radii[name] + bar_radius
+        if name == b.rails[0] and close[0]:
+            k = int(np.argmin(close)) if not close.all() else len(close)
+            stretch[0] = s[min(k, len(s) - 1)]
+            close[:k] = False
+        if name == b.rails[1] and close[-1]:
+            k = int(np.argmin(close[::-1])) if not close.all() else len(close)
+            stretch[1] = length - s[max(len(s) - 1 - k, 0)]
+            close[len(close) - k:] = False
+        if close.any():
+            i = int(np.argmax(close))
+            return (f"{b.id}: would pass through tube-{name} {s[i]:.0f} mm from its end on {b.rails[0]} "
+                    f"(near {np.round(X[i], 0).tolist()}); move the grid or reroute the tube")
+    # the piece reaches past the stretch by the bar's radius and the tube's, for the slant
+    # of the end faces
+    return tuple(stretch.get(k, 0.0) + bar_radius + radii[r] for k, r in enumerate(b.rails))
 
 
 def _start_bars(jobs, local: "_LocalTubes", rails) -> Pending:
