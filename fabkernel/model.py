@@ -103,12 +103,18 @@ class Model:
 
     def check_valid(self) -> None:
         """Every shape passes BRepCheck_Analyzer, or GeometryError names the first that fails."""
-        for p in self.parts:
-            if p.shape is not None and not shape_is_valid(p.shape):
-                raise GeometryError(
-                    f"part {p.id} ({p.family}) is not a valid B-rep shape (BRepCheck failed); "
-                    "change the parameter that sized it"
-                )
+        check_parts_valid(self.parts)
+
+
+def check_parts_valid(parts: Iterable[Part]) -> None:
+    """Every part's shape passes BRepCheck_Analyzer, or GeometryError names the first that fails
+    (a build checks its parts in groups, as they become ready; :meth:`Model.check_valid` all)."""
+    for p in parts:
+        if p.shape is not None and not shape_is_valid(p.shape):
+            raise GeometryError(
+                f"part {p.id} ({p.family}) is not a valid B-rep shape (BRepCheck failed); "
+                "change the parameter that sized it"
+            )
 
 
 def shape_is_valid(shape) -> bool:

@@ -37,7 +37,7 @@ from ..details.holes import drill_part
 from ..details.saddle import bar_between
 from ..errors import FabError, InputError
 from ..forms import Rail, ladder_grid, supports
-from ..model import Model, Part
+from ..model import Model, Part, check_parts_valid
 from ..parts import mass_kg
 from ..parts.cap import make_cap
 from ..parts.footing import FootingDesign, make_footing
@@ -495,6 +495,8 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
         combined = motion.choreography.combined
         pts = np.concatenate(list(samples.values()) + [combined.positions[combined.valid]])
         surface, layers = progress.stage("parts: protective surface", lambda: _surface(project, ground, pts, 0.0))
+        progress.stage("check: every solid valid (all but the bars)",
+                       lambda: check_parts_valid(tubes + caps + footings + [surface]))
         bars = progress.stage("parts: bars, saddle-cut and drilled (waiting for the workers)",
                               lambda: _collect_bars(pending, omitted, narrowed))
     except BaseException:
@@ -517,6 +519,6 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
             "clashes": " | ".join(clashes),
         },
     )
-    progress.stage("check: every solid valid", model.check_valid)
+    progress.stage("check: every solid valid (the bars)", lambda: check_parts_valid(bars))
     return ClimberBuild(project, model, curves, centrelines, motion, sizes, tuple(omitted), tuple(clashes),
                         dict(progress.times))
