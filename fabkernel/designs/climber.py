@@ -212,16 +212,22 @@ class _LocalTubes:
         self.geometry = {name: (hashlib.sha1(np.ascontiguousarray(cl.ips, float).tobytes()).hexdigest(), cl.clr,
                                 sections[name].od) for name, cl in centrelines.items()}
         self.cache: dict[tuple[str, int, int], object] = {}
+        self.trees: dict[str, cKDTree] = {}  # of the tube axes' samples, made where needed
 
-    def piece(self, name: str, p, reach: float = 0.0) -> tuple[str, int, int]:
+    def axis_tree(self, name: str, axis_pts: np.ndarray) -> cKDTree:
+        if name not in self.trees:
+            self.trees[name] = cKDTree(axis_pts)
+        return self.trees[name]
+
+    def piece(self, name: str, p, reach: float = 0.0, neighbours: int = 1) -> tuple[str, int, int]:
         """(tube, first edge, last edge + 1) of the piece around point ``p``: the nearest edge of
-        its centreline and one on each side, and more until both ends lie at least ``reach``
-        from ``p``."""
+        its centreline and ``neighbours`` on each side, and more until both ends lie at least
+        ``reach`` from ``p``."""
         p = np.asarray(p, float)
         smp = self.samples[name]
         d = [float(np.linalg.norm(x - p, axis=1).min()) for x in smp]
         k = int(np.argmin(d))
-        lo, hi = max(k - 1, 0), min(k + 2, len(smp))
+        lo, hi = max(k - neighbours, 0), min(k + 1 + neighbours, len(smp))
         while lo > 0 and np.linalg.norm(smp[lo][0] - p) < reach:
             lo -= 1
         while hi < len(smp) and np.linalg.norm(smp[hi - 1][-1] - p) < reach:
@@ -232,11 +238,11 @@ class _LocalTubes:
         """A key that changes whenever the piece's solid would."""
         return piece + self.geometry[piece[0]]
 
-    def near(self, name: str, p, reach: float = 0.0) -> object:
+    def near(self, name: str, p, reach: float = 0.0, neighbours: int = 1) -> object:
         """The solid envelope of :meth:`piece` (made once per piece)."""
         from build123d import Wire
 
-        piece = self.piece(name, p, reach)
+        piece = self.piece(name, p, reach, neighbours)
         if piece not in self.cache:
             _, lo, hi = piece
             self.cache[piece] = sweep_envelope(Wire(self.edges[name][lo:hi]), self.sections[name].od, name=f"tube-{name}")
@@ -281,12 +287,12 @@ def _make_bar(job, context):
               for r, q in zip(b.rails, (b.p0, b.p1))]
     if min(angles) < MIN_BAR_ANGLE_DEG:
         return ("omit", f"{b.id}: meets its tube at {min(angles):.0f} deg (< {MIN_BAR_ANGLE_DEG:g})")
-    passage = _bar_passage(b, section.radius, rails, radii)
+    passage = _bar_passage(b, section.radius, rails, radii, local.axis_tree)
     if isinstance(passage, str):
         return ("omit", passage)
     try:
         # each end is cut by the piece of its tube that holds all of the bar inside that tube
-        ends = tuple(local.near(r, q, reach) for r, q, reach in zip(b.rails, (b.p0, b.p1), passage))
+        ends = tuple(local.near(r, q, reach, neighbours=0) for r, q, reach in zip(b.rails, (b.p0, b.p1), passage))
         solid, cut = bar_between(b.p0, b.p1, section, ends_on=ends)
         part = Part(b.id, family, MATERIAL_TUBE, solid, section.name, None,
                     {"cut_length_mm": cut, "axis_length_mm": b.length, "mass_kg": mass_kg(solid.volume)}, COLOUR_BAR)
@@ -308,7 +314,7 @@ def _make_bar(job, context):
 BAR_AXIS_STEP_MM = 2.0
 
 
-def _bar_passage(b, bar_radius: float, rails: Mapping[str, np.ndarray], radii: Mapping[str, float]):
+def _bar_passage(b, bar_radius: float, rails: Mapping[str, np.ndarray], radii: Mapping[str, float], tree=None):
     """How far the bar runs inside each of its two tubes, as the reach (mm, from its end point)
     that the cutting piece of that tube must cover; or, if the bar would also cross a tube
     anywhere else -- a third tube, or one of its own where it comes back -- why it is left out.
@@ -323,8 +329,12 @@ def _bar_passage(b, bar_radius: float, rails: Mapping[str, np.ndarray], radii: M
     s = np.append(np.arange(0.0, length, BAR_AXIS_STEP_MM), length)
     X = a + np.outer(s / length, c - a)
     stretch = {}
+    lo, hi = X.min(axis=0), X.max(axis=0)
     for name, axis_pts in rails.items():
-        close = dist_to_polyline(X, axis_pts) < radii[name] + bar_radius
+        reach = radii[name] + bar_radius
+        if name not in b.rails and not _boxes_meet(lo - reach, hi + reach, axis_pts):
+            continue
+        close = dist_to_polyline(X, axis_pts, tree(name, axis_pts) if tree else None) < reach
         if name == b.rails[0] and close[0]:
             k = int(np.argmin(close)) if not close.all() else len(close)
             stretch[0] = s[min(k, len(s) - 1)]
@@ -340,6 +350,11 @@ def _bar_passage(b, bar_radius: float, rails: Mapping[str, np.ndarray], radii: M
     # the piece reaches past the stretch by the bar's radius and the tube's, for the slant
     # of the end faces
     return tuple(stretch.get(k, 0.0) + bar_radius + radii[r] for k, r in enumerate(b.rails))
+
+
+def _boxes_meet(lo: np.ndarray, hi: np.ndarray, pts: np.ndarray) -> bool:
+    """Whether the box lo..hi meets the bounding box of ``pts``."""
+    return bool(np.all(pts.min(axis=0) <= hi) and np.all(lo <= pts.max(axis=0)))
 
 
 def _start_bars(jobs, local: "_LocalTubes", rails) -> Pending:
