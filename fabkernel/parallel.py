@@ -85,14 +85,15 @@ def shutdown() -> None:
         _POOL = None
 
 
+def _apply(fn: Callable, items: list, context: Any) -> list:
+    return [fn(x) for x in items] if context is None else [fn(x, context) for x in items]
+
+
 def _run_chunk(fn: Callable, token: int, blob: bytes | None, chunk: list) -> list:
-    if blob is None:
-        return [fn(x) for x in chunk]
-    if token not in _CONTEXT:
+    if blob is not None and token not in _CONTEXT:
         _CONTEXT.clear()
         _CONTEXT[token] = pickle.loads(blob)
-    context = _CONTEXT[token]
-    return [fn(x, context) for x in chunk]
+    return _apply(fn, chunk, None if blob is None else _CONTEXT[token])
 
 
 class Pending:
@@ -132,8 +133,7 @@ def parallel_map_async(fn: Callable, items: list, *, context: Any = None, worker
     items = list(items)
     n = worker_count(workers)
     if n <= 1 or len(items) <= 1:
-        run = (lambda: [fn(x) for x in items]) if context is None else (lambda: [fn(x, context) for x in items])
-        return Pending(compute=run)
+        return Pending(compute=lambda: _apply(fn, items, context))
     pool = _pool(n)
     blob = None if context is None else pickle.dumps(context, protocol=pickle.HIGHEST_PROTOCOL)
     token = next(_TOKENS)

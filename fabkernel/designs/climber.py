@@ -154,13 +154,13 @@ def _tube_parts(curves, sizes: Sizes, bend_tol: float, cache: BuildCache | None 
     # depends on its inputs only, never on what was built before (a rebuild equals a build)
     jobs = [(name, dc.edge, _edge_section(sizes, name), bend_tol) for name, dc in curves.items()]
     keys = [("tube", curves_key, name, sec.name, bend_tol) for name, _, sec, _ in jobs]
-    todo = [job for job, key in zip(jobs, keys) if key not in cache.store]
+    todo = [(job, key) for job, key in zip(jobs, keys) if key not in cache.store]
     # longest design curves first (their fits take longest): the workers finish together
-    todo.sort(key=lambda job: -job[1].length)
-    for job, result in zip(todo, parallel_map(_bend_and_sweep, todo)):
+    todo.sort(key=lambda item: -item[0][1].length)
+    for (_, key), result in zip(todo, parallel_map(_bend_and_sweep, [job for job, _ in todo])):
         if isinstance(result, Exception):
             raise result
-        cache.store[("tube", curves_key, job[0], job[2].name, bend_tol)] = result
+        cache.store[key] = result
     for (name, _, sec, _), key in zip(jobs, keys):
         result = cache.store[key]
         cl, solid = result
@@ -196,13 +196,15 @@ MAX_BRANCH_RATIO = 0.8
 
 
 class _LocalTubes:
-    """Short pieces of each edge tube's envelope around a point, for the saddle cuts and the
-    footing rings: a boolean with three edges of rod is a hundred times faster than with the
-    whole bent tube, and the cut surface is the same (the bar only ever touches the tube near
-    its end point, the ring only inside its sphere)."""
+    """The edge tubes as the bars and footings need them: their axes (dense samples, with a
+    search tree made where needed) and short pieces of their envelopes around a point, for the
+    saddle cuts and the footing rings. A boolean with a few edges of rod is a hundred times
+    faster than with the whole bent tube, and the cut surface is the same (the bar only ever
+    touches the tube where it runs inside it, the ring only inside its sphere)."""
 
     def __init__(self, centrelines: Mapping[str, Centreline], sections: Mapping[str, tables.CHS]):
         self.sections = sections
+        self.axes = {name: cl.sample() for name, cl in centrelines.items()}
         self.edges = {name: cl.edges() for name, cl in centrelines.items()}
         self.samples = {
             name: [np.array([tuple(e.position_at(t)) for t in np.linspace(0.0, 1.0, 9)]) for e in edges]
@@ -214,9 +216,9 @@ class _LocalTubes:
         self.cache: dict[tuple[str, int, int], object] = {}
         self.trees: dict[str, cKDTree] = {}  # of the tube axes' samples, made where needed
 
-    def axis_tree(self, name: str, axis_pts: np.ndarray) -> cKDTree:
+    def axis_tree(self, name: str) -> cKDTree:
         if name not in self.trees:
-            self.trees[name] = cKDTree(axis_pts)
+            self.trees[name] = cKDTree(self.axes[name])
         return self.trees[name]
 
     def piece(self, name: str, p, reach: float = 0.0, neighbours: int = 1) -> tuple[str, int, int]:
@@ -238,15 +240,18 @@ class _LocalTubes:
         """A key that changes whenever the piece's solid would."""
         return piece + self.geometry[piece[0]]
 
-    def near(self, name: str, p, reach: float = 0.0, neighbours: int = 1) -> object:
-        """The solid envelope of :meth:`piece` (made once per piece)."""
+    def envelope(self, piece: tuple[str, int, int]) -> object:
+        """The solid envelope of a :meth:`piece` (made once per piece)."""
         from build123d import Wire
 
-        piece = self.piece(name, p, reach, neighbours)
         if piece not in self.cache:
-            _, lo, hi = piece
+            name, lo, hi = piece
             self.cache[piece] = sweep_envelope(Wire(self.edges[name][lo:hi]), self.sections[name].od, name=f"tube-{name}")
         return self.cache[piece]
+
+    def near(self, name: str, p, reach: float = 0.0, neighbours: int = 1) -> object:
+        """The solid envelope of the piece of tube ``name`` around ``p`` (see :meth:`piece`)."""
+        return self.envelope(self.piece(name, p, reach, neighbours))
 
 
 def _tangent(rail: np.ndarray, p) -> np.ndarray:
@@ -267,11 +272,11 @@ def _branch_section(section: tables.CHS, tube_ods: tuple[float, float]) -> table
     return max(fits, key=lambda c: (c.od, -abs(c.wall - section.wall)))
 
 
-def _make_bar(job, context):
-    """One bar (runs in a worker process): ('bar', Part, note) or ('omit', reason).
-    ``context``: the tubes the bars land on (_LocalTubes) and their axis samples by name."""
+def _make_bar(job, local: _LocalTubes):
+    """One bar (runs in a worker process): ('bar', Part, note) or ('omit', reason), ``local``
+    being the tubes the bars land on."""
     b, wanted, family, drill = job
-    local, rails = context
+    rails = local.axes
     radii = {name: sec.radius for name, sec in local.sections.items()}
     section = _branch_section(wanted, (2 * radii[b.rails[0]], 2 * radii[b.rails[1]]))
     note = None
@@ -334,7 +339,7 @@ def _bar_passage(b, bar_radius: float, rails: Mapping[str, np.ndarray], radii: M
         reach = radii[name] + bar_radius
         if name not in b.rails and not _boxes_meet(lo - reach, hi + reach, axis_pts):
             continue
-        close = dist_to_polyline(X, axis_pts, tree(name, axis_pts) if tree else None) < reach
+        close = dist_to_polyline(X, axis_pts, tree(name) if tree else None) < reach
         if name == b.rails[0] and close[0]:
             k = int(np.argmin(close)) if not close.all() else len(close)
             stretch[0] = s[min(k, len(s) - 1)]
@@ -357,9 +362,9 @@ def _boxes_meet(lo: np.ndarray, hi: np.ndarray, pts: np.ndarray) -> bool:
     return bool(np.all(pts.min(axis=0) <= hi) and np.all(lo <= pts.max(axis=0)))
 
 
-def _start_bars(jobs, local: "_LocalTubes", rails) -> Pending:
+def _start_bars(jobs, local: _LocalTubes) -> Pending:
     """Saddle-cut bars, made on the workers while this process goes on (see _collect_bars)."""
-    return parallel_map_async(_make_bar, jobs, context=(local, rails))
+    return parallel_map_async(_make_bar, jobs, context=local)
 
 
 def _collect_bars(pending: Pending, omitted: list, narrowed: set) -> list[Part]:
@@ -451,7 +456,7 @@ def _footings(project: Project, ground: GroundPath, rails: Mapping[str, np.ndarr
         pieces = [local.piece(n, p, 2.0 * reach) for n, pts in rails.items() if np.linalg.norm(pts - p, axis=1).min() <= reach]
         key = ("footing", k, design, tuple(map(float, p)), ground_z, tuple(local.key(q) for q in pieces))
         if key not in cache.store:
-            joined = [local.near(n, p, 2.0 * reach) for n, _, _ in pieces]
+            joined = [local.envelope(q) for q in pieces]
             cache.store[key] = make_footing(design, tuple(p), ground_z, joined, id=f"footing-{k}")
         parts.extend(cache.store[key])
     return parts, design
@@ -483,8 +488,8 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
         "parts: edge tubes and caps", lambda: _tube_parts(curves, sizes, project.curves.bend_tol_mm, cache, ckey))
     omitted: list[str] = []
     narrowed: set[str] = set()
-    samples = {name: cl.sample() for name, cl in centrelines.items()}
     local = _LocalTubes(centrelines, {name: _edge_section(sizes, name) for name in centrelines})
+    samples = local.axes
 
     def grids():
         g_lo = ladder_grid("grid-lower", _rails(samples, GRID_LOWER), m=st.grid_m, n=st.grid_n, body="lower")
@@ -497,7 +502,7 @@ def build_climber(project: Project, *, cache: BuildCache | None = None, progress
                 + [(b, sizes.bar_upper, "vertical_bar", False) for b in s_up])
         ropes = [Part(r.id, "rope", MATERIAL_ROPE, None, None, None,
                       {"length_mm": r.length, "rope_rings": len(r.points)}) for g in (g_lo, g_up) for r in g.ropes]
-        return _start_bars(jobs, local, samples), ropes
+        return _start_bars(jobs, local), ropes
     # the bars (most of the kernel work after the tubes) are cut on the workers while this
     # process checks the clearances and makes the footings and the surface
     pending, ropes = progress.stage("parts: grids, supports, ropes (bars sent to the workers)", grids)
