@@ -1,0 +1,480 @@
+"""Crossings of bent tubes resolved by rule: moved apart, or welded as a node.
+
+Two edge tubes (or one tube and itself) *cross* where their axes come closer than the sum of
+their radii plus a clear ``gap``. :func:`resolve_crossings` takes every bent centreline at once
+and treats each crossing by one of two rules:
+
+* **separate** -- both tubes are moved apart, half the shortfall each, along the line of
+  closest approach (for axes that meet, along the normal to both tangents). The move is made on
+  the line-arc centreline itself: the intersection points (IPs) on both sides of the crossing
+  move by the full push, the IPs within ``fade_mm`` of arc beyond them by a share that falls to
+  zero as cos^2. Every bend stays an arc of the die's CLR, so the minimum bend radius holds by
+  construction; a move that would make a fillet overlap, a straight shorter than the clamp or
+  a bend too sharp for one draw is refused. The bent tube, not the design curve, is what must
+  clear: moving the design curve would leave the bender's fit (up to ``bend_tol`` off the curve)
+  to undo the push.
+* **join** -- the thinner tube (for equal tubes, the second of the pair) is pulled onto the axis
+  of the thicker just far enough for its section to land wholly inside the thicker one
+  (``d + r_thin <= r_thick``), then cut there; its two ends are saddle-cut onto the thicker
+  tube (:mod:`fabkernel.parts.node`). This is the welded node a shop makes where two members
+  truly cross.
+
+With ``rule="auto"`` a crossing is separated when neither tube has to move more than
+``limit_mm``, else joined when the pull stays within ``limit_mm``, else it is left unresolved
+(the caller reports it as a failing finding with its place). ``"separate"`` and ``"join"`` use
+one rule only. All crossings are solved together: after every round of moves the clearances of
+all tubes are measured again, so a push that brings a third tube too close is seen and resolved
+in the next round.
+
+Arc lengths are measured along each centreline from its start (mm).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from fabkernel.errors import GeometryError, InputError
+
+from ._linearc_geom import _fillet
+from .bending import Centreline, centreline_from_ips
+from .clearance import find_clashes
+
+__all__ = ["Crossing", "Node", "Resolution", "RULES", "crossing_angle", "cut_at", "point_at", "resolve_crossings", "sub_centreline"]
+
+RULES = ("auto", "separate", "join")
+#: rounds of measure-and-move before a crossing still short is given up
+MAX_ROUNDS = 12
+#: a separated crossing is pushed this much (mm) past its need, so float noise cannot leave it short
+OVERSHOOT_MM = 0.5
+#: a joined crossing is seated when its axes are at most this much (mm) farther apart than the seat allows
+SEAT_TOL_MM = 0.25
+#: a joined thin tube's section lands at least this much (mm) inside the thick one's wall (when it is thinner)
+SEAT_MARGIN_MM = 2.0
+#: crossings found again within this many of their needs (mm) of a known one are the same crossing
+SAME_PLACE = 4.0
+#: arc positions closer than this (degrees of a bend) to a bend's end are cut on the straight
+_ARC_SNAP_DEG = 0.5
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """Two places closer than ``need`` (mm): on tube ``a`` at arc ``s_a`` and tube ``b`` at ``s_b``."""
+
+    a: str
+    b: str
+    s_a: float
+    s_b: float
+    point_a: tuple[float, float, float]
+    point_b: tuple[float, float, float]
+    distance: float  #: of the axes (mm)
+    need: float  #: radii plus the gap (mm)
+    touch: float  #: radii only: closer than this, the tubes share steel (mm)
+
+
+@dataclass(frozen=True)
+class Node:
+    """A welded node: ``thin`` cut at ``s_thin`` and its two ends saddled onto ``thick``."""
+
+    thin: str
+    thick: str
+    s_thin: float
+    s_thick: float
+    point: tuple[float, float, float]  #: on the thin tube's axis, where it is cut
+    distance: float  #: of the axes after the pull (mm)
+    pull_mm: float  #: how far the thin tube was moved to seat (mm)
+
+
+@dataclass(frozen=True)
+class Separation:
+    """A crossing moved apart: first as found, and the clear distance of the axes after."""
+
+    crossing: Crossing
+    distance_after: float
+
+
+@dataclass(frozen=True)
+class Resolution:
+    centrelines: dict[str, Centreline]
+    separated: tuple[Separation, ...]
+    nodes: tuple[Node, ...]
+    unresolved: tuple[tuple[Crossing, str], ...]  #: each with the reason
+    #: per tube, the largest distance (mm) any of its IPs was moved
+    moved_mm: dict[str, float] = field(default_factory=dict)
+
+
+# --- arc-length geometry of a line-arc centreline ------------------------------------------
+
+
+def _layout(cl: Centreline):
+    """[(kind, k, s0, s1)] in order along the centreline: straight k, then bend k."""
+    f = cl._fillet if cl._fillet is not None else _fillet(cl.ips, cl.clr)
+    out, s = [], 0.0
+    for k in range(len(f.d)):
+        length = float(np.linalg.norm(f.line_b[k] - f.line_a[k]))
+        out.append(("line", k, s, s + length))
+        s += length
+        if k < len(f.theta):
+            arc = float(cl.clr * f.theta[k])
+            out.append(("arc", k, s, s + arc))
+            s += arc
+    return f, out
+
+
+def point_at(cl: Centreline, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Point and unit tangent of ``cl`` at arc length ``s`` (clamped to its ends)."""
+    f, lay = _layout(cl)
+    s = min(max(float(s), 0.0), lay[-1][3])
+    kind, k, s0, s1 = next(x for x in lay if x[2] - 1e-9 <= s <= x[3] + 1e-9)
+    if kind == "line":
+        return f.line_a[k] + (s - s0) * f.d[k], f.d[k].copy()
+    a = (s - s0) / cl.clr
+    p = f.centre[k] + cl.clr * (math.cos(a) * f.u[k] + math.sin(a) * f.v[k])
+    return p, -math.sin(a) * f.u[k] + math.cos(a) * f.v[k]
+
+
+def _ip_positions(cl: Centreline) -> np.ndarray:
+    """Arc position of every IP: the ends at 0 and L, each bend's IP at the middle of its arc."""
+    _, lay = _layout(cl)
+    arcs = [(s0 + s1) / 2.0 for kind, _, s0, s1 in lay if kind == "arc"]
+    return np.array([0.0] + arcs + [lay[-1][3]])
+
+
+def _rebuilt(cl: Centreline, ips: np.ndarray) -> Centreline:
+    return centreline_from_ips(ips, clr=cl.clr, clamp=cl.clamp, od=cl.od, section=cl.section)
+
+
+def cut_at(cl: Centreline, s: float) -> tuple[Centreline, Centreline]:
+    """``cl`` cut at arc length ``s`` into the piece before and the piece after, anywhere: on a
+    straight, or inside a bend (the bend is shared: the piece before ends on its first part, the
+    piece after starts on the rest). The pieces meet at the same point with the same tangent."""
+    f, lay = _layout(cl)
+    length = lay[-1][3]
+    if not 0.0 < s < length:
+        raise InputError(f"cut at s={s:.1f} mm is not inside the centreline (0 to {length:.1f} mm)")
+    kind, k, s0, s1 = next(x for x in lay if x[2] <= s <= x[3])
+    if kind == "arc":
+        snap = math.radians(_ARC_SNAP_DEG) * cl.clr
+        if s - s0 < snap:
+            kind, s = "line", s0
+        elif s1 - s < snap:
+            kind, k, s = "line", k + 1, s1
+    if kind == "line":
+        p = f.line_a[k] + (s - next(x[2] for x in lay if x[0] == "line" and x[1] == k)) * f.d[k]
+        before = np.vstack([cl.ips[: k + 1], p])
+        after = np.vstack([p, cl.ips[k + 1:]])
+    else:
+        a, theta = (s - s0) / cl.clr, float(f.theta[k])
+        p, t = point_at(cl, s)
+        ip1 = f.t_in[k] + cl.clr * math.tan(a / 2.0) * f.d[k]
+        ip2 = p + cl.clr * math.tan((theta - a) / 2.0) * t
+        before = np.vstack([cl.ips[: k + 1], ip1, p])
+        after = np.vstack([p, ip2, cl.ips[k + 2:]])
+    return _rebuilt(cl, before), _rebuilt(cl, after)
+
+
+def sub_centreline(cl: Centreline, s0: float, s1: float) -> Centreline:
+    """The stretch of ``cl`` between arc lengths ``s0`` < ``s1`` (clamped to its ends)."""
+    length = cl.length
+    s0, s1 = max(0.0, s0), min(length, s1)
+    if s1 - s0 <= 1e-6:
+        raise InputError(f"empty stretch {s0:.1f}-{s1:.1f} mm of a {length:.1f} mm centreline")
+    piece = cut_at(cl, s1)[0] if s1 < length - 1e-6 else cl
+    return cut_at(piece, s0)[1] if s0 > 1e-6 else piece
+
+
+# --- finding and moving ---------------------------------------------------------------------
+
+
+def _crossings(cls: Mapping[str, Centreline], radii: Mapping[str, float], gap: float) -> list[Crossing]:
+    names = list(cls)
+    reach = 2.0 * max(radii[n] for n in names) + gap
+    out = []
+    for c in find_clashes([cls[n].sample() for n in names], reach):
+        a, b = names[c.a], names[c.b]
+        need = radii[a] + radii[b] + gap
+        if c.distance < need:
+            out.append(Crossing(a, b, c.s_a, c.s_b, c.point_a, c.point_b, c.distance, need, radii[a] + radii[b]))
+    return out
+
+
+def _weights(positions: np.ndarray, s: float, fade: float, rigid: np.ndarray) -> np.ndarray:
+    """Share of a push at arc ``s`` each IP takes: 1 for the IPs on both sides of it, falling as
+    cos^2 to 0 over ``fade`` mm of arc beyond them. The two IPs of a ``rigid`` segment (a short
+    straight: one near the clamp length, which a move must not shorten) take the same share,
+    the larger of theirs."""
+    i0 = int(np.clip(np.searchsorted(positions, s, side="right") - 1, 0, len(positions) - 2))
+    lo, hi = positions[i0], positions[i0 + 1]
+    beyond = np.maximum(lo - positions, 0.0) + np.maximum(positions - hi, 0.0)
+    w = np.where(beyond < fade, np.cos(0.5 * np.pi * beyond / fade) ** 2, 0.0)
+    w[i0] = w[i0 + 1] = 1.0
+    for k in np.flatnonzero(rigid):  # outwards from the crossing, so a chain of short straights moves as one
+        if k >= i0:
+            w[k + 1] = max(w[k], w[k + 1])
+    for k in np.flatnonzero(rigid)[::-1]:
+        if k < i0:
+            w[k] = max(w[k], w[k + 1])
+    return w
+
+
+def _rigid(cl: Centreline) -> np.ndarray:
+    """Per IP segment, whether it is a short inner straight (under twice the clamp length)."""
+    st = np.asarray(cl.straights, float)
+    out = st < 2.0 * cl.clamp
+    out[0] = out[-1] = False
+    return out
+
+
+def _direction(c: Crossing, cls: Mapping[str, Centreline]) -> np.ndarray:
+    """Unit vector from b's axis to a's along their closest approach (the common normal when
+    the axes meet)."""
+    d = np.subtract(c.point_a, c.point_b)
+    n = float(np.linalg.norm(d))
+    if n > 1e-6:
+        return d / n
+    ta, tb = point_at(cls[c.a], c.s_a)[1], point_at(cls[c.b], c.s_b)[1]
+    m = np.cross(ta, tb)
+    if np.linalg.norm(m) < 1e-9:
+        m = np.cross(ta, [0.0, 0.0, 1.0]) if abs(ta[2]) < 0.9 else np.cross(ta, [1.0, 0.0, 0.0])
+    return m / np.linalg.norm(m)
+
+
+def _seat(c: Crossing, radii: Mapping[str, float]) -> tuple[str, str, float]:
+    """(thin, thick, axis distance at which the thin tube's section lands inside the thick)."""
+    ra, rb = radii[c.a], radii[c.b]
+    thin, thick = (c.a, c.b) if ra < rb else (c.b, c.a)
+    return thin, thick, max(0.0, abs(ra - rb) - SEAT_MARGIN_MM)
+
+
+def _keep_straights(original: Centreline, ips: np.ndarray, rounds: int = 20) -> np.ndarray:
+    """``ips`` with every inner straight that the move made shorter than the clamp (or than it
+    was, if it was shorter) lengthened again along itself: its two IPs step apart by half the
+    shortfall each. A move turns the segments next to a short straight, and the bends at its
+    ends take longer tangents; this gives the straight back its clamp length, a few mm."""
+    ips = np.array(ips, float)
+    floor = np.minimum(original.clamp, np.asarray(original.straights, float))
+    for _ in range(rounds):
+        f = _fillet(ips, original.clr)
+        short = np.flatnonzero(f.straights[1:-1] < floor[1:-1] - 1e-9) + 1
+        if not len(short):
+            break
+        for k in short:
+            step = 0.5 * (floor[k] - f.straights[k]) + 1e-6
+            ips[k] -= step * f.d[k]
+            ips[k + 1] += step * f.d[k]
+    return ips
+
+
+def _ok(cl: Centreline, original: Centreline) -> str | None:
+    """Why a moved centreline cannot be bent, or None."""
+    floor = min(original.clamp, original.min_inner_straight) - 1e-6
+    if cl.min_inner_straight < floor:
+        return f"a straight between bends would be {cl.min_inner_straight:.0f} mm, shorter than the clamp"
+    if min(cl.straights[0], cl.straights[-1]) < -1e-6:
+        return "an end straight would vanish"
+    return None
+
+
+def _clear_near(a: Centreline, b: Centreline, at: np.ndarray, within: float) -> float:
+    """Closest distance (mm) of the axes of ``a`` and ``b`` within ``within`` of the point ``at``
+    (on 2 mm samples: the clear distance after a separation, for the report)."""
+    from scipy.spatial import cKDTree
+
+    pa, pb = a.sample(), b.sample()
+    pa = pa[np.linalg.norm(pa - at, axis=1) < within]
+    pb = pb[np.linalg.norm(pb - at, axis=1) < within]
+    if not len(pa) or not len(pb):
+        return math.inf
+    return float(cKDTree(pb).query(pa)[0].min())
+
+
+class _Place:
+    """One crossing as the resolution follows it: its rule, the crossing as first found, where
+    it is now on both tubes, and how far a node's thin tube was pulled."""
+
+    def __init__(self, rule: str, c: Crossing):
+        self.rule, self.first = rule, c
+        self.at = {c.a: np.array(c.point_a), c.b: np.array(c.point_b)} if c.a != c.b else None
+        self.pa, self.pb = np.array(c.point_a), np.array(c.point_b)
+        self.pull = 0.0  #: how far this place has pushed its tubes (mm): a node's pull, a separation's pushes
+        self.why = ""
+
+    def matches(self, c: Crossing) -> bool:
+        f = self.first
+        if {f.a, f.b} != {c.a, c.b}:
+            return False
+        pa, pb = (c.point_a, c.point_b) if f.a == c.a else (c.point_b, c.point_a)
+        near = SAME_PLACE * c.need
+        straight = np.linalg.norm(np.subtract(pa, self.pa)) < near and np.linalg.norm(np.subtract(pb, self.pb)) < near
+        swapped = f.a == f.b and np.linalg.norm(np.subtract(pb, self.pa)) < near and np.linalg.norm(np.subtract(pa, self.pb)) < near
+        return bool(straight or swapped)
+
+    def follow(self, c: Crossing) -> None:
+        f = self.first
+        self.pa, self.pb = (np.array(c.point_a), np.array(c.point_b)) if f.a == c.a else (np.array(c.point_b), np.array(c.point_a))
+
+
+def crossing_angle(c: Crossing, cls: Mapping[str, Centreline]) -> float:
+    """The acute angle (degrees) between the two axes at the crossing."""
+    ta, tb = point_at(cls[c.a], c.s_a)[1], point_at(cls[c.b], c.s_b)[1]
+    return float(np.degrees(np.arccos(min(1.0, abs(float(ta @ tb))))))
+
+
+def _joinable(c: Crossing, cls, radii, limit: float, min_angle: float) -> str:
+    """Why a crossing cannot be welded as a node ("" when it can)."""
+    thin, _, seat = _seat(c, radii)
+    pull = max(0.0, c.distance - seat)
+    if pull > limit:
+        return f"seating a node pulls tube {thin} {pull:.0f} mm, more than the limit of {limit:g} mm"
+    angle = crossing_angle(c, cls)
+    if angle < min_angle:
+        return f"the tubes cross at {angle:.0f} degrees, too flat for a saddle weld (at least {min_angle:g})"
+    return ""
+
+
+def _choose(c: Crossing, cls, radii, rule: str, limit: float, min_angle: float) -> tuple[str, str]:
+    """The rule a crossing takes when first found, or "unresolved" with the reason (a separation
+    is tried when the two tubes could share its shortfall within the limit)."""
+    push = 0.5 * (c.need - c.distance) + OVERSHOOT_MM
+    if rule in ("auto", "separate") and push <= limit:
+        return "separate", ""
+    no_join = _joinable(c, cls, radii, limit, min_angle) if rule != "separate" else ""
+    if rule in ("auto", "join") and not no_join:
+        return "join", ""
+    why = []
+    if rule != "join":
+        why.append(f"separating moves each tube {push:.0f} mm, more than the limit of {limit:g} mm")
+    if no_join:
+        why.append(no_join)
+    return "unresolved", "; ".join(why)
+
+
+def _attempt(original, radii, gap, limit, rule, fade, min_angle, forced):
+    """One pass of rounds from the original centrelines, with the rules ``forced`` on the places
+    a failed pass gave up. Returns (centrelines, displacements, places, failure); the failure is
+    None or (tube name, why) of the first move that could not be made."""
+    cls = dict(original)
+    disp = {n: np.zeros_like(cl.ips) for n, cl in cls.items()}
+    positions = {n: _ip_positions(cl) for n, cl in cls.items()}
+    rigid = {n: _rigid(cl) for n, cl in cls.items()}
+    places: list[_Place] = []
+    for _ in range(MAX_ROUNDS):
+        moves: dict[str, list[tuple[float, np.ndarray, _Place]]] = {}
+        for c in _crossings(cls, radii, gap):
+            place = next((p for p in places if p.matches(c)), None)
+            if place is None:
+                old = next((p for p in forced if p.matches(c)), None)
+                chosen = _choose(c, cls, radii, rule, limit, min_angle) if old is None else (old.rule, old.why)
+                place = _Place(chosen[0], c)
+                place.why = chosen[1]
+                places.append(place)
+            place.follow(c)
+            if place.rule == "unresolved":
+                continue
+            n = _direction(c, cls)
+            if place.rule == "separate":
+                push = 0.5 * (c.need - c.distance) + OVERSHOOT_MM
+                moves.setdefault(c.a, []).append((c.s_a, push * n, place))
+                moves.setdefault(c.b, []).append((c.s_b, -push * n, place))
+                place.pull += push
+                continue
+            thin, _, seat = _seat(c, radii)
+            if c.distance > seat + SEAT_TOL_MM:
+                # the thin tube (for a tube crossing itself, its branch at s_b) moves onto the thick
+                toward, s_thin = (-n, c.s_a) if thin == c.a and c.a != c.b else (n, c.s_b)
+                moves.setdefault(thin, []).append((s_thin, (c.distance - seat) * toward, place))
+                place.pull += c.distance - seat
+        if not moves:
+            break
+        for name, pushes in moves.items():
+            trial = disp[name].copy()
+            for s, v, _p in pushes:
+                trial += _weights(positions[name], s, fade, rigid[name])[:, None] * v[None, :]
+            # the place that moved this tube most is the one re-ruled if the move fails
+            worst = max(pushes, key=lambda x: x[2].pull)[2]
+            far = float(np.linalg.norm(trial, axis=1).max())
+            if far > limit + 1e-6:
+                return cls, disp, places, (name, f"it would move {far:.0f} mm in all, more than the limit of {limit:g} mm", worst)
+            try:
+                trial = _keep_straights(original[name], original[name].ips + trial) - original[name].ips
+                moved = _rebuilt(original[name], original[name].ips + trial)
+            except GeometryError as exc:
+                return cls, disp, places, (name, str(exc), worst)
+            why = _ok(moved, original[name])
+            if why is not None:
+                return cls, disp, places, (name, why, worst)
+            disp[name], cls[name] = trial, moved
+    return cls, disp, places, None
+
+
+def resolve_crossings(
+    centrelines: Mapping[str, Centreline],
+    radii: Mapping[str, float],
+    *,
+    gap: float,
+    limit_mm: float,
+    rule: str = "auto",
+    fade_mm: float = 1500.0,
+    min_angle_deg: float = 25.0,
+) -> Resolution:
+    """Every crossing of ``centrelines`` (name -> bent centreline; ``radii`` name -> outside
+    radius, mm) resolved by ``rule`` (see the module text). Returns the moved centrelines, what
+    was separated, the nodes to cut and weld, what stays unresolved, and how far each tube moved.
+
+    A pass whose move cannot be made (past the limit, or not bendable) is started again from the
+    original centrelines with the crossings of that tube re-ruled: under ``"auto"`` a separation
+    becomes a node where the pull allows, otherwise the crossing stays unresolved."""
+    if rule not in RULES:
+        raise InputError(f"crossing rule {rule!r}: choose one of {', '.join(RULES)}")
+    for label, v in (("gap", gap), ("limit_mm", limit_mm), ("fade_mm", fade_mm)):
+        if not math.isfinite(v) or v < 0 or (label == "fade_mm" and v == 0):
+            raise InputError(f"resolve_crossings: {label} = {v!r}; give a finite distance in mm")
+    original = dict(centrelines)
+    forced: list[_Place] = []
+    while True:
+        cls, disp, places, failure = _attempt(original, radii, gap, limit_mm, rule, fade_mm, min_angle_deg, forced)
+        if failure is None:
+            break
+        # the place that moved the failing tube most is ruled again, and the pass starts over
+        name, why, p = failure
+        no_join = _joinable(p.first, original, radii, limit_mm, min_angle_deg)
+        if p.rule == "separate" and rule == "auto" and not no_join:
+            p.rule = "join"  # the separation ran into a limit: weld the crossing instead
+        else:
+            p.rule, p.why = "unresolved", f"moving tube {name}: {why}" + (f"; {no_join}" if no_join else "")
+        forced = places
+    final = _crossings(cls, radii, gap)
+    separated, nodes, unresolved = [], [], []
+    for p in places:
+        c = p.first
+        here = [x for x in final if p.matches(x)]
+        if p.rule == "unresolved":
+            unresolved.append((c, p.why))
+        elif p.rule == "separate":
+            if here:
+                unresolved.append((c, f"still {here[0].distance:.0f} mm apart after {MAX_ROUNDS} rounds of moves"))
+            else:
+                clear = _clear_near(cls[c.a], cls[c.b], p.pa, SAME_PLACE * c.need)
+                if clear < c.need - 2.0 * OVERSHOOT_MM:  # it slid along the tubes, out of sight of the rounds
+                    unresolved.append((c, f"still {clear:.0f} mm apart near here after the moves"))
+                else:
+                    separated.append(Separation(c, clear))
+        elif here:  # a node (unless the moves of other crossings took the tubes apart)
+            x = here[0]
+            thin, thick, seat = _seat(x, radii)
+            if x.a == x.b:
+                s_thin, s_thick, at = x.s_b, x.s_a, x.point_b
+            else:
+                s_thin, s_thick, at = (x.s_a, x.s_b, x.point_a) if thin == x.a else (x.s_b, x.s_a, x.point_b)
+            if x.distance > seat + 2 * SEAT_TOL_MM:
+                unresolved.append((c, f"the node could not be seated: the axes stay {x.distance:.1f} mm apart"))
+                continue
+            nodes.append(Node(thin, thick, float(s_thin), float(s_thick), tuple(map(float, at)), float(x.distance), float(p.pull)))
+    for x in final:  # a crossing the last round's moves made, which no round saw
+        if not any(p.matches(x) for p in places):
+            unresolved.append((x, f"made by the moves of the last of {MAX_ROUNDS} rounds"))
+    moved = {n: float(np.linalg.norm(d, axis=1).max()) for n, d in disp.items() if np.any(d)}
+    return Resolution(cls, tuple(separated), tuple(nodes), tuple(unresolved), moved)
