@@ -25,20 +25,79 @@ from .cap import make_cap
 from .splice import splice_pieces
 from .tube import bent_tube, sweep_tube
 
-__all__ = ["EdgeTubes", "bend_split_sweep", "edge_tube_parts"]
+__all__ = ["EdgeTubes", "NodeCut", "bend_job", "edge_tube_parts", "split_sweep"]
 
 
-def bend_split_sweep(job):
-    """``(name, design edge, section, bend tolerance, stock length)`` -> (whole centreline,
-    pieces, one swept solid per piece). Runs on a worker process."""
+def bend_job(job):
+    """``(name, design edge, section, bend tolerance)`` -> the bent line-arc centreline. Runs on
+    a worker process."""
+    name, edge, sec, bend_tol = job
+    return bent_tube(name, edge, sec, bend_tol, sweep=False)
+
+
+@dataclass(frozen=True)
+class NodeCut:
+    """Where a tube is cut at a welded node: arc length on it, the thick tube and the stretch of
+    its centreline the cope is cut with, and the thick tube's outside radius."""
+
+    s: float
+    thick: str
+    rod: object  # Centreline
+    radius: float
+    point: tuple[float, float, float]
+
+
+def split_sweep(job):
+    """``(name, centreline, section, stock length, node cuts)`` -> (centreline, pieces, one
+    swept solid per piece, links, ends). The tube is cut at its nodes into runs, each run into
+    pieces that fit the stock; ``links[k]`` says how piece k meets piece k+1 (``"splice"`` or the
+    thick tube of a node), ``ends`` how the tube starts and ends (``"cap"`` or a thick tube).
+    Pieces next to a node are coped onto the thick tube. Runs on a worker process."""
     from fabkernel.curves import split_centreline
+    from fabkernel.curves.crossings import cut_at
 
-    name, edge, sec, bend_tol, stock = job
-    cl = bent_tube(name, edge, sec, bend_tol, sweep=False)
-    pieces = split_centreline(cl, stock, name=f"tube-{name}")
-    if len(pieces) == 1:
-        return cl, pieces, [sweep_tube(cl, sec, name=f"tube-{name}")]
-    return cl, pieces, [sweep_tube(p, sec, name=f"tube-{name}-{k}") for k, p in enumerate(pieces, 1)]
+    from .node import cope, node_rod
+
+    name, cl, sec, stock, cuts = job
+    runs, seams, rest, done = [], [], cl, 0.0
+    ends = ["cap", "cap"]
+    for c in sorted(cuts, key=lambda c: c.s):
+        local = c.s - done
+        # an end that reaches only just past the node is swallowed by it: the tube ends there
+        short = 2.0 * (c.radius + sec.od)
+        if local < short:
+            before, rest = cut_at(rest, local)
+            ends[0] = c
+        elif rest.length - local < short:
+            rest, _ = cut_at(rest, local)
+            ends[1] = c
+            break
+        else:
+            before, rest = cut_at(rest, local)
+            runs.append(before)
+            seams.append(c)
+        done = c.s
+    runs.append(rest)
+    pieces, links, nodes_at = [], [], []
+    for k, run in enumerate(runs):
+        part = split_centreline(run, stock, name=f"tube-{name}")
+        if pieces:
+            links.append(seams[k - 1])
+        links.extend(["splice"] * (len(part) - 1))
+        pieces.extend(part)
+    n = len(pieces)
+    ids = (f"tube-{name}",) if n == 1 else tuple(f"tube-{name}-{k}" for k in range(1, n + 1))
+    solids = []
+    for k, (pid, piece) in enumerate(zip(ids, pieces)):
+        solid = sweep_tube(piece, sec, name=pid)
+        tools = [x for x in ((ends[0] if k == 0 else links[k - 1]), (ends[1] if k == n - 1 else links[k]))
+                 if isinstance(x, NodeCut)]
+        if tools:
+            mid = piece.sample()[len(piece.sample()) // 2]
+            solid = cope(solid, [node_rod(t.rod, t.radius) for t in tools], mid, pid)
+        solids.append(solid)
+    names = lambda xs: [x.thick if isinstance(x, NodeCut) else x for x in xs]  # noqa: E731
+    return cl, pieces, solids, names(links), names(ends)
 
 
 @dataclass
@@ -73,33 +132,52 @@ class EdgeTubes:
 
 
 def edge_tube_parts(results: Mapping[str, tuple], sections: Mapping[str, tables.CHS]) -> EdgeTubes:
-    """Parts of every edge tube from :func:`bend_split_sweep`'s ``results`` (name -> result)."""
+    """Parts of every edge tube from :func:`split_sweep`'s ``results`` (name -> result)."""
     out = EdgeTubes()
     steel = tables.material("steel_chs").name
-    for name, (cl, pieces, solids) in results.items():
+    for name, (cl, pieces, solids, links, ends) in results.items():
         sec = sections[name]
         ids = (f"tube-{name}",) if len(pieces) == 1 else tuple(f"tube-{name}-{k}" for k in range(1, len(pieces) + 1))
         out.pieces[name] = (ids, tuple(pieces))
         out.centrelines[name] = cl
         for k, (pid, piece, solid) in enumerate(zip(ids, pieces, solids), 1):
             table = piece.bend_table(allowance="steel_chs")  # springback and elongation of the tubes' steel
+            start = ends[0] if k == 1 else links[k - 2]
+            end = ends[1] if k == len(pieces) else links[k - 1]
             out.tubes.append(Part(
                 pid, "edge_tube", steel, solid, sec.name, piece.wire,
                 {"cut_length_mm": table.cut_length_mm, "developed_length_mm": piece.length, "bends": piece.n_bends,
                  "clr_mm": piece.clr, "mass_kg": sec.mass_kg_per_m * piece.length / 1000.0,
                  "max_deviation_mm": cl.deviation.max if cl.deviation else float("nan")},
                 tables.colour("edge_tube"),
-                {"bend_table": table, "tube": name, "piece": k, "pieces": len(pieces), "centreline": piece}))
-        for sp in splice_pieces(pieces, sec, ids) if len(pieces) > 1 else ():
-            out.sleeves.append(sp.sleeve)
-            out.joints.extend(sp.joints)
+                {"bend_table": table, "tube": name, "piece": k, "pieces": len(pieces), "centreline": piece,
+                 "ends": tuple("coped onto tube-" + e if e not in ("cap", "splice") else e for e in (start, end))}))
+        runs, run = [], [0]
+        for k, link in enumerate(links):
+            if link == "splice":
+                run.append(k + 1)
+            else:
+                runs.append(run)
+                run = [k + 1]
+                out.joints.append(Joint(ids[k], f"tube-{link}", "weld", tuple(pieces[k].ips[-1])))
+                out.joints.append(Joint(ids[k + 1], f"tube-{link}", "weld", tuple(pieces[k + 1].ips[0])))
+        runs.append(run)
+        for run in runs:
+            if len(run) > 1:
+                for sp in splice_pieces([pieces[i] for i in run], sec, [ids[i] for i in run]):
+                    out.sleeves.append(sp.sleeve)
+                    out.joints.extend(sp.joints)
         out.findings.extend(Finding.of("bend.min_angle", measured=b.angle_deg, parts=(f"tube-{name}",), location=b.ip,
                                        advice=f"bend {b.index} kept: merging it breaks the {b.why}")
                             for b in cl.small_bends)
-        pts = cl.sample()
-        for end, (p, q), pid in (("start", (pts[0], pts[1]), ids[0]), ("end", (pts[-1], pts[-2]), ids[-1])):
+        first, last = pieces[0].sample(), pieces[-1].sample()
+        for end, kind, (p, q), pid in (("start", ends[0], (first[0], first[1]), ids[0]),
+                                       ("end", ends[1], (last[-1], last[-2]), ids[-1])):
+            if kind != "cap":
+                out.joints.append(Joint(pid, f"tube-{kind}", "weld", tuple(p)))
+                continue
             d = p - q
             out.caps.append(make_cap(sec, tuple(p), tuple(d / np.linalg.norm(d)), id=f"cap-{name}-{end}"))
             out.joints.append(Joint(f"cap-{name}-{end}", pid, "weld", tuple(p)))
-    out.findings = out.rename(findings=out.findings)[1]
+    out.joints, out.findings = out.rename(out.joints, out.findings)
     return out
