@@ -35,7 +35,8 @@ class ProjectError(FileError):
 
 
 #: fields that take one of a few words
-CHOICES = {"path.mode": ("translate", "orient"), "path.timing": ("arc", "equal")}
+CHOICES = {"path.mode": ("translate", "orient"), "path.timing": ("arc", "equal"),
+           "crossings.rule": ("auto", "separate", "join")}
 
 
 def _value(where: str, key: str, value: Any, type_text: str, fail) -> Any:

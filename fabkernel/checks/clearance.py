@@ -4,7 +4,7 @@ with both tubes, the axes' distance against the sum of the radii, and the point.
 
 from __future__ import annotations
 
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -14,16 +14,22 @@ from fabkernel.findings import Finding
 __all__ = ["tube_overlaps"]
 
 
-def tube_overlaps(samples: Mapping[str, np.ndarray], radii: Mapping[str, float], *, prefix: str = "tube-") -> list[Finding]:
+def tube_overlaps(samples: Mapping[str, np.ndarray], radii: Mapping[str, float], *, prefix: str = "tube-",
+                  nodes: Sequence[tuple[str, str, Sequence[float], float]] = ()) -> list[Finding]:
     """``samples``: tube name -> axis samples (mm); ``radii``: name -> outside radius. Closest
-    places first (as :func:`fabkernel.curves.find_clashes` orders them)."""
+    places first (as :func:`fabkernel.curves.find_clashes` orders them). ``nodes``: (thin,
+    thick, point, reach) of every welded node, where the thin tube's axis runs into the thick
+    tube on purpose (its pieces are coped there): an overlap of that pair within ``reach`` of
+    the point is the node, not a finding."""
     names = list(samples)
     reach = 2.0 * max(radii[n] for n in names)
     out = []
     for c in find_clashes([samples[n] for n in names], reach):
         a, b = names[c.a], names[c.b]
         need = radii[a] + radii[b]
-        if c.distance >= need:
+        if c.distance >= need or any({a, b} == {thin, thick} and min(np.linalg.norm(np.subtract(c.point_a, at)),
+                                                                      np.linalg.norm(np.subtract(c.point_b, at))) < reach
+                                     for thin, thick, at, reach in nodes):
             continue
         where = f"at s={c.s_a:.0f} and s={c.s_b:.0f} mm along it" if a == b else f"at s={c.s_a:.0f} mm on {a}, {c.s_b:.0f} mm on {b}"
         out.append(Finding.of("tube.overlap", measured=c.distance, limit=need,

@@ -16,12 +16,13 @@ materials and colours (``tables/``).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import tables
-from ..details.bars import BarJob, make_bar
+from ..details.bars import BarJob, crowded, make_bar
 from ..errors import InputError
 from ..findings import Finding
 from ..forms import Rail, ladder_grid, supports
@@ -31,10 +32,10 @@ from ..parallel import Workers
 from ..parts.footing_layout import ground_groups, place_footings
 from ..parts.sizing import Sizes, sizes_for
 from ..parts.surface import SurfaceLayer, default_layers, protective_surface
-from ..parts.edge_tube import bend_split_sweep, edge_tube_parts
 from ..parts.tube_index import TubeIndex
 from . import Build, Design
 from .spec import Project
+from .tubes import CrossingsSpec, tube_stage
 from .stages import BuildCache, Progress, curve_key, curve_stage, motion_key, motion_stage
 
 #: rails of the two climbing grids and the two sides with supports only (thesis 4.2.2)
@@ -111,23 +112,6 @@ def _joined_groups(names, joints) -> list[frozenset[str]]:
     return [g for g in groups if g]
 
 
-def _tube_parts(curves, sizes: Sizes, bend_tol: float, stock: float, cache: BuildCache, curves_key, workers: Workers):
-    """Edge tubes bent, cut to stock, spliced and capped. A tube depends only on its design
-    curve, its section, the bending tolerance and the stock length: with a cache, tubes whose
-    section did not change are reused. A tube of another size is fitted afresh, never moved from
-    the old tube's bends (a rebuild is a build)."""
-    sections = {name: _edge_section(sizes, name) for name in curves}
-    jobs = {name: (name, dc.edge, sections[name], bend_tol, stock) for name, dc in curves.items()}
-    # the minimum bend angle is a table row: the key holds it, so a changed table refits
-    keys = {name: ("tube", curves_key, name, sections[name].name, bend_tol, stock, tables.rule_limit("bend.min_angle"))
-            for name in curves}
-    # longest design curves first (their fits take longest): the workers finish together
-    todo = sorted((n for n in curves if keys[n] not in cache.store), key=lambda n: -curves[n].edge.length)
-    for name, result in zip(todo, workers.map(bend_split_sweep, [jobs[n] for n in todo])):
-        cache.store[keys[name]] = result
-    return edge_tube_parts({name: cache.store[keys[name]] for name in curves}, sections)
-
-
 def _rails(samples, labels) -> list[Rail]:
     missing = [lb for lb in labels if lb not in samples]
     if missing:
@@ -142,8 +126,11 @@ def _bar_jobs(samples, st: StructureSpec, sizes: Sizes):
     """The planned bars (grids drilled for the rope rings, supports plain) and the ropes."""
     g_lo = ladder_grid("grid-lower", _rails(samples, GRID_LOWER), m=st.grid_m, n=st.grid_n, body="lower")
     g_up = ladder_grid("grid-upper", _rails(samples, GRID_UPPER), m=st.grid_m, n=st.grid_n, body="upper")
-    s_lo = supports("support-lower", _rails(samples, SUPPORT_LOWER), divisions=st.support_divisions, body="lower")
-    s_up = supports("support-upper", _rails(samples, SUPPORT_UPPER), divisions=st.support_divisions, body="upper")
+    # a support chain shares a rail with the other side's grid (the shoulders): its bars land
+    # between the grid's, not on them
+    grid_u = np.arange(1, st.grid_m) / st.grid_m
+    s_lo = supports("support-lower", _rails(samples, SUPPORT_LOWER), divisions=st.support_divisions, body="lower", avoid=grid_u)
+    s_up = supports("support-upper", _rails(samples, SUPPORT_UPPER), divisions=st.support_divisions, body="upper", avoid=grid_u)
     jobs = ([BarJob(b, sizes.grid_lower, "grid_bar", True) for b in g_lo.bars]
             + [BarJob(b, sizes.grid_upper, "grid_bar", True) for b in g_up.bars]
             + [BarJob(b, sizes.bar_lower, "vertical_bar") for b in s_lo]
@@ -168,6 +155,31 @@ def _hung_ropes(planned, bars) -> tuple[list[Part], list[Finding]]:
         parts.append(Part(r.id, "rope", material, None, None, None, {"length_mm": length, "rope_rings": len(pts)},
                           fabrication={"points": tuple(pts)}))
     return parts, notes
+
+
+def _at_splices(joints, bars, tubes):
+    """A bar that lands where a tube is spliced is welded to the piece its steel touches, not
+    the one its landing point is nearer by the centrelines: the nearer of the two by OCC's
+    distance between the solids."""
+    from OCP.BRepExtrema import BRepExtrema_DistShapeShape
+
+    shapes = {p.id: p.shape for p in bars + tubes}
+    pieces = {p.id: p for p in tubes if p.family == "edge_tube"}
+    out = []
+    for j in joints:
+        piece = pieces.get(j.b)
+        if j.a not in shapes or piece is None or piece.fabrication["pieces"] == 1:
+            out.append(j)
+            continue
+        tube, k = piece.fabrication["tube"], piece.fabrication["piece"]
+        near = [pid for pid, p in pieces.items() if p.fabrication["tube"] == tube and abs(p.fabrication["piece"] - k) <= 1]
+
+        def gap(pid):
+            d = BRepExtrema_DistShapeShape(shapes[j.a].wrapped, shapes[pid].wrapped)
+            return d.Value() if d.IsDone() else float("inf")
+
+        out.append(dataclasses.replace(j, b=min(near, key=gap)) if len(near) > 1 and gap(j.b) > 1e-3 else j)
+    return out
 
 
 def _surface(s: SurfaceSpec, ground, combined_points: np.ndarray):
@@ -195,8 +207,15 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     curves, lift = cache.get(lkey, lambda: _lifted(curves, surf.tube_clearance_mm, radius, project.curves.bend_tol_mm))[0]
     lifted = [Finding.of("ground.lift", measured=lift,
                          advice=f"the movement and its curves stand {lift:.0f} mm higher than placed")] if lift else []
-    edges = progress.stage("parts: edge tubes, spliced to stock, and caps", lambda: _tube_parts(
-        curves, sizes, project.curves.bend_tol_mm, st.stock_length_mm, cache, lkey, workers))
+    sections = {name: _edge_section(sizes, name) for name in curves}
+    steel = progress.stage("parts: edge tubes bent, crossings resolved, cut to stock, spliced, capped", lambda: tube_stage(
+        curves, sections, bend_tol=project.curves.bend_tol_mm, stock=st.stock_length_mm, spec=project.section("crossings"),
+        cache=cache, key=lkey, workers=workers, clearance=(0.0, surf.tube_clearance_mm)))
+    edges = steel.edges
+    if steel.rise:  # the moves brought a tube too low: everything stood up by the shortfall
+        curves, lift = {n: dc.translated((0.0, 0.0, steel.rise)) for n, dc in curves.items()}, lift + steel.rise
+        lifted = [Finding.of("ground.lift", measured=lift,
+                             advice=f"the movement and its curves stand {lift:.0f} mm higher than placed")]
     tubes, caps = edges.tubes + edges.sleeves, edges.caps
     centrelines = edges.centrelines
     index = TubeIndex(centrelines, {name: _edge_section(sizes, name) for name in centrelines})
@@ -205,7 +224,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     # process checks the clearances and makes the footings and the surface
     pending = workers.map_async(make_bar, jobs, context=index)
     try:
-        overlaps = progress.stage("check: clearance between edge tubes", lambda: tube_overlaps(index.axes, index.radii))
+        overlaps = progress.stage("check: clearance between edge tubes", lambda: tube_overlaps(index.axes, index.radii, nodes=steel.nodes))
         depth = surf.ewf_mm + surf.geotextile_mm + surf.gravel_mm
         ground = motion.choreography.path
         combined = motion.choreography.combined
@@ -223,18 +242,21 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     except BaseException:
         pending.cancel()  # a failed build does not keep the workers busy
         raise
-    bars = [p for r in made for p in r.parts]
+    # a bar folded onto its neighbour or standing in a footing's ring is left out with a finding
+    bars, crowd = crowded([p for r in made for p in r.parts], footings)
+    kept = {b.id for b in bars}
+    bar_joints = [j for r in made for j in r.joints if j.a in kept]
     ropes, rope_notes = _hung_ropes(planned_ropes, bars)
     # one more footing under every piece of steel the bars leave standing on nothing: every
     # tube gets a load path to the ground
-    groups = _joined_groups(centrelines, [j for r in made for j in r.joints])
+    groups = _joined_groups(centrelines, bar_joints)
     more, more_designs, more_joints = progress.stage(
         "parts: footings where the load path needs them", lambda: ground_groups(
             index, groups, footing_joints, fdesign, sizes.edge_lower, -depth, cache.store, sleeve_top_z=sleeve_top))
     footings, fdesign, footing_joints = footings + more, fdesign + more_designs, footing_joints + more_joints
     # what was planned on whole tubes lands on the piece at its place
-    joints, planned = edges.rename([j for r in made for j in r.joints] + footing_joints,
-                                   [f for r in made for f in r.findings] + overlaps)
+    joints, planned = edges.rename(bar_joints + footing_joints, [f for r in made for f in r.findings] + crowd + overlaps)
+    joints = _at_splices(joints, bars, tubes)
     joints += edges.joints
     model = Model(project.name, tuple(tubes + caps + bars + ropes + footings + [surface]), {
         "design": "climber",
@@ -248,10 +270,13 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
                                                    max(d.height_range()[1] for d in fdesign)),
         "footing_designs": len(set(fdesign)),
         "planned_bars": len(jobs),
-        "omitted_bars": sum(not r.parts for r in made),
+        "omitted_bars": sum(not r.parts for r in made) + len({b for f in crowd for b in f.parts[:1]}),
         "tube_overlaps": len(overlaps),
+        "crossings_separated": len(steel.resolution.separated),
+        "crossings_joined": len(steel.resolution.nodes),
+        "crossings_unresolved": len(steel.resolution.unresolved),
     }, joints)
-    return Build(project, model, tuple(lifted) + tuple(edges.findings) + tuple(sizes.findings) + tuple(planned) + tuple(rope_notes),
+    return Build(project, model, tuple(lifted) + tuple(steel.findings) + tuple(edges.findings) + tuple(sizes.findings) + tuple(planned) + tuple(rope_notes),
                  dict(progress.times),
                  {"curves": curves, "centrelines": centrelines, "pieces": edges.pieces, "motion": motion, "sizes": sizes, "footing_designs": fdesign,
                   "ground_path": ground.samples(), "surfacing_base_z": -depth,
@@ -262,7 +287,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
 
 DESIGN = Design(
     "climber", build,
-    sections={"structure": StructureSpec, "footings": FootingsSpec, "surface": SurfaceSpec},
+    sections={"structure": StructureSpec, "crossings": CrossingsSpec, "footings": FootingsSpec, "surface": SurfaceSpec},
     writers=("step", "bom", "bender", "preview", "plan"),
     checks=(load_path, stock_lengths, ground_clearance),
     validate=_validate,

@@ -206,3 +206,33 @@ def _split_at(job: BarJob, index: TubeIndex, crossing: Finding) -> BarResult:
                     parts=(halves[0].id, halves[1].id, f"tube-{tube}"), location=tuple(q))
     return BarResult(tuple(p for m in made for p in m.parts), (note,) + tuple(f for m in made for f in m.findings),
                      tuple(j for m in made for j in m.joints))
+
+
+def crowded(bars: Sequence[Part], others: Sequence[Part], *, most_mm3: float = 1.0) -> tuple[list[Part], list[Finding]]:
+    """The ``bars`` that share no steel with a bar kept before them or with one of the
+    ``others`` (footings), and a finding for each one left out. Two bars of neighbouring bays
+    land on their middle rail at one point and fold onto each other where the bays turn sharply;
+    a footing's ring may stand where a bar lands. Checked by OCC booleans on pairs whose boxes
+    meet; ``most_mm3`` is the share allowed to the slivers of touching faces."""
+    from fabkernel.parts import common_volume
+
+    def box(p):
+        b = p.shape.bounding_box()
+        return np.array(tuple(b.min)), np.array(tuple(b.max))
+
+    def meet(a, b):
+        return bool(np.all(a[0] <= b[1]) and np.all(b[0] <= a[1]))
+
+    fixed = [(p, box(p)) for p in others if p.shape is not None]
+    kept, notes = [], []
+    for bar in bars:
+        bb = box(bar)
+        hit = next((p for p, pb in fixed if meet(bb, pb) and common_volume(bar.shape, p.shape) > most_mm3), None)
+        if hit is None:
+            kept.append(bar)
+            fixed.append((bar, bb))
+            continue
+        mid = tuple(float(x) for x in 0.5 * (bb[0] + bb[1]))
+        notes.append(Finding.of("bar.crowded", parts=(bar.id, hit.id), location=mid,
+                                advice=f"would share steel with {hit.id}; left out"))
+    return kept, notes

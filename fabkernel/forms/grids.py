@@ -102,10 +102,19 @@ def ladder_grid(name: str, rails: Sequence[Rail], *, m: int, n: int, body: Body)
     return Grid(name, tuple(r.label for r in rails), tuple(bars), tuple(ropes))
 
 
-def supports(name: str, rails: Sequence[Rail], *, divisions: int, body: Body) -> tuple[Bar, ...]:
-    """``divisions - 1`` bars between each pair of consecutive rails, at equal arc-length divisions."""
+def supports(name: str, rails: Sequence[Rail], *, divisions: int, body: Body, avoid: Sequence[float] = ()) -> tuple[Bar, ...]:
+    """``divisions - 1`` bars between each pair of consecutive rails, at equal arc-length divisions.
+
+    ``avoid``: stations (arc fractions) a grid already takes on a rail the supports share with
+    it; a support station within a quarter of the smallest step of one of them moves half a
+    step along, so that the two bars do not land on the rail in the same place."""
     _check_chain(name, rails)
     u = _stations(name, "support divisions", divisions)
+    if len(avoid):
+        g = np.sort(np.asarray(avoid, float))
+        step = min(float(np.min(np.diff(np.r_[0.0, g, 1.0]))), 1.0 / divisions)
+        near = np.min(np.abs(u[:, None] - g[None, :]), axis=1) < 0.25 * step
+        u = np.where(near, u + 0.5 * step, u)
     at = [r.at(u) for r in rails]
     out = []
     for i in range(len(rails) - 1):

@@ -1,10 +1,12 @@
 """Edge tubes as a shop delivers them: bent on a rotary-draw die, cut into pieces no longer than
 the stock they come from, spliced back together, capped on their open ends.
 
-:func:`bend_split_sweep` runs on a worker (one design curve: its bent centreline, the pieces, each
-piece swept); :func:`edge_tube_parts` turns that into Parts and the joints between them. One
-tube named ``LHEE`` is the part ``tube-LHEE`` when it fits its stock, else the pieces
-``tube-LHEE-1`` ... ``tube-LHEE-n`` with the sleeves ``splice-tube-LHEE-1`` ... between them.
+Two jobs run on the workers: :func:`bend_job` (a design curve to its bent centreline) and, once
+the crossings are resolved, :func:`split_sweep` (the centreline cut at its welded nodes and to
+stock, each piece swept, the pieces next to a node coped); :func:`edge_tube_parts` turns that
+into Parts and the joints between them. One tube named ``LHEE`` is the part ``tube-LHEE`` when
+it is one piece, else the pieces ``tube-LHEE-1`` ... ``tube-LHEE-n``: a splice sleeve
+``splice-tube-LHEE-k`` joins two stock pieces, a node joins a piece's end to a thicker tube.
 Whatever was planned on the whole tube (a bar's weld, a footing's ring, a finding) is moved onto
 the piece at its place by :meth:`EdgeTubes.rename`.
 """
