@@ -203,7 +203,13 @@ class _Terminated(BaseException):
     clean-up runs: temporary folders removed, workers stopped."""
 
 
+#: set once SIGTERM arrived: whatever exception the build then stops with (an extension module
+#: whose import the signal interrupted raises ImportError, not the signal's exception) is the stop
+_STOPPED: list[int] = []
+
+
 def _on_sigterm(signum, frame):
+    _STOPPED.append(signum)
     raise _Terminated(signum)
 
 
@@ -217,19 +223,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     else:  # pragma: no cover - signals can only be handled on the main thread
         previous = None
+    _STOPPED.clear()
     try:
         # what a command holds for its whole run (the output folder's lock) is let go here
         with contextlib.ExitStack() as args.resources:
             return args.run(args)
-    except FabError as exc:
-        print(f"fabkernel: error: {exc}", file=sys.stderr)
-        return 2
-    except _Terminated:
-        print("fabkernel: stopped by SIGTERM; nothing was left half-written", file=sys.stderr)
-        return 128 + signal.SIGTERM
-    except KeyboardInterrupt:
-        print("fabkernel: interrupted; nothing was left half-written", file=sys.stderr)
-        return 130
+    except BaseException as exc:
+        if _STOPPED or isinstance(exc, _Terminated):
+            print("fabkernel: stopped by SIGTERM; nothing was left half-written", file=sys.stderr)
+            return 128 + signal.SIGTERM
+        if isinstance(exc, FabError):
+            print(f"fabkernel: error: {exc}", file=sys.stderr)
+            return 2
+        if isinstance(exc, KeyboardInterrupt):
+            print("fabkernel: interrupted; nothing was left half-written", file=sys.stderr)
+            return 130
+        raise
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
