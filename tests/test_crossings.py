@@ -124,7 +124,7 @@ def test_node_pieces_are_coped_onto_the_thick_tube():
     K, T = res.centrelines["K"], res.centrelines["T"]
     half = touch_window_mm(K, n.s_thick, T, n.s_thin, LOWER.radius + UPPER.radius) + LOWER.radius
     cut = NodeCut(n.s_thin, "K", sub_centreline(K, n.s_thick - half, n.s_thick + half), LOWER.radius, n.point)
-    _, pieces, solids, links, ends = split_sweep(("T", T, UPPER, 12000.0, (cut,)))
+    _, pieces, solids, links, ends = split_sweep(("T", T, UPPER, 12000.0, (cut,), ()))
     assert len(pieces) == 2 and links == ["K"] and ends == ["cap", "cap"]
     thick = sweep_tube(K, LOWER)
     for s in solids:

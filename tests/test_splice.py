@@ -369,3 +369,22 @@ def test_sleeve_sits_in_the_bore_and_shares_no_steel_with_the_tube():
             assert common_volume(sp.sleeve.shape, sweep_tube(piece, sec)) <= 1e-6 * vol
         inside = sum(common_volume(sp.sleeve.shape, sweep_envelope(piece, sec.od - 2 * sec.wall)) for piece in (a, b))
         assert inside == pytest.approx(vol, rel=1e-6)
+
+
+def test_cuts_keep_out_of_the_places_given():
+    """A cut never lands inside an ``avoid`` interval (where bars will be welded), and without
+    room outside them the split says so."""
+    from fabkernel.curves import centreline_from_ips, split_centreline
+    from fabkernel.errors import InputError
+    from fabkernel import tables
+
+    sec = tables.chs("76.1x4.0")
+    cl = centreline_from_ips([(0, 0, 0), (9000, 0, 0), (9000, 9000, 0)], clr=3 * sec.od, clamp=2 * sec.od, section=sec)
+    free = split_centreline(cl, 12000)
+    s_free = free[0].length
+    avoid = [(s_free - 500.0, s_free + 500.0)]
+    kept = split_centreline(cl, 12000, avoid=avoid)
+    s = kept[0].length
+    assert len(kept) == len(free) == 2 and not (avoid[0][0] <= s <= avoid[0][1])
+    with pytest.raises(InputError):
+        split_centreline(cl, 12000, avoid=[(0.0, cl.length)])

@@ -156,6 +156,7 @@ def split_centreline(
     tail: float | None = None,
     min_straight_each_side: float | None = None,
     name: str | None = None,
+    avoid: Sequence[tuple[float, float]] = (),
 ) -> list[Centreline]:
     """``cl`` cut on its straights into the fewest consecutive pieces whose cut lengths (their bend
     tables' with the allowances ``grip`` and ``tail``, defaults as :meth:`Centreline.bend_table`)
@@ -164,7 +165,9 @@ def split_centreline(
     Every cut leaves at least ``min_straight_each_side`` (mm; default :func:`splice_straight_mm`
     of the tube's OD and the centreline's clamp) of straight on both sides. A centreline that fits
     the stock comes back as the one piece ``[cl]``. The pieces carry no ``deviation`` (each lies on
-    the original, so its distance to the design is no more than the original's). Raises :class:`InputError` naming the tube
+    the original, so its distance to the design is no more than the original's). ``avoid``: arc
+    intervals (mm from the start) where no cut may go, e.g. where bars will be welded on: a
+    saddle weld over a butt weld needs the butt ground flush. Raises :class:`InputError` naming the tube
     (``name``), the stretch (arc lengths from the start) with no place for a cut that is longer
     than a piece may be, and the stock length.
     """
@@ -196,6 +199,9 @@ def split_centreline(
     spans, length = _straight_spans(cl)
     allowed = [(a + need, b - need) for a, b in spans if b - a >= 2 * need - _EPS_MM]
     allowed = [(lo, max(lo, hi)) for lo, hi in allowed]
+    for a, b in avoid:
+        allowed = [piece for lo, hi in allowed
+                   for piece in ((lo, min(hi, a)), (max(lo, b), hi)) if piece[1] >= piece[0] and not (a <= lo and hi <= b)]
     # the stretches between places a cut may go (the tube's ends count as such places)
     marks = [(0.0, 0.0)] + allowed + [(length, length)]
     for (_, e), (g, _) in zip(marks, marks[1:]):

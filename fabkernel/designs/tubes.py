@@ -102,11 +102,12 @@ def _findings(res: Resolution, spec: CrossingsSpec, centrelines, bend_tol: float
 
 
 def tube_stage(curves, sections: Mapping[str, tables.CHS], *, bend_tol: float, stock: float, spec: CrossingsSpec,
-               cache: BuildCache, key, workers: Workers, clearance=None) -> TubeStage:
+               cache: BuildCache, key, workers: Workers, clearance=None, landings=None) -> TubeStage:
     """Edge tubes from the design curves ``curves`` (name -> DesignCurve). ``key`` names the
     curves in the cache. ``clearance`` = (z of the surfacing top, clear height): when a move
     brought a tube lower than that, every tube is raised together by the shortfall (the
-    finding ``ground.lift`` reports the whole lift)."""
+    finding ``ground.lift`` reports the whole lift). ``landings``: tube name -> the arc fractions
+    where bars will land on it; no cut to stock goes within two ODs of them."""
     bends = {name: ("bend", key, name, sections[name].name, bend_tol, tables.rule_limit("bend.min_angle")) for name in curves}
     todo = sorted((n for n in curves if bends[n] not in cache.store), key=lambda n: -curves[n].edge.length)
     for name, cl in zip(todo, workers.map(bend_job, [(n, curves[n].edge, sections[n], bend_tol) for n in todo])):
@@ -131,9 +132,11 @@ def tube_stage(curves, sections: Mapping[str, tables.CHS], *, bend_tol: float, s
     res = dataclasses.replace(res, centrelines=cls, nodes=tuple(
         dataclasses.replace(n, point=tuple(map(float, point_at(cls[n.thin], n.s_thin)[0]))) for n in res.nodes))
     cuts, places = _node_cuts(res, radii)
-    jobs = {n: (n, cls[n], sections[n], stock, tuple(sorted(cuts.get(n, ()), key=lambda c: c.s))) for n in curves}
+    avoid = {n: tuple((u * cls[n].length - 2 * sections[n].od, u * cls[n].length + 2 * sections[n].od)
+                      for u in (landings or {}).get(n, ())) for n in curves}
+    jobs = {n: (n, cls[n], sections[n], stock, tuple(sorted(cuts.get(n, ()), key=lambda c: c.s)), avoid[n]) for n in curves}
     keys = {n: ("sweep", n, _digest(cls[n]), sections[n].name, stock,
-                tuple((c.s, c.thick, _digest(c.rod), c.radius) for c in jobs[n][4])) for n in curves}
+                tuple((c.s, c.thick, _digest(c.rod), c.radius) for c in jobs[n][4]), avoid[n]) for n in curves}
     todo = sorted((n for n in curves if keys[n] not in cache.store), key=lambda n: -cls[n].length)
     for name, result in zip(todo, workers.map(split_sweep, [jobs[n] for n in todo])):
         cache.store[keys[name]] = result

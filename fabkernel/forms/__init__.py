@@ -6,6 +6,6 @@ markers, ladder grids between the rails of one body side, and loosely spaced sup
 
 from .rails import Rail
 from .ruled import ruled_surface
-from .grids import Bar, Grid, Rope, ladder_grid, supports
+from .grids import Bar, Grid, Rope, grid_stations, ladder_grid, support_stations, supports
 
-__all__ = ["Bar", "Grid", "Rail", "Rope", "ladder_grid", "ruled_surface", "supports"]
+__all__ = ["Bar", "Grid", "Rail", "Rope", "grid_stations", "ladder_grid", "ruled_surface", "support_stations", "supports"]

@@ -85,7 +85,7 @@ def ladder_grid(name: str, rails: Sequence[Rail], *, m: int, n: int, body: Body)
         raise InputError(f"{name}: vertical subdivisions m must be even (the panels take every second one), got {m}")
     if int(n) != n or n < 1:
         raise InputError(f"{name}: horizontal subdivisions n must be a whole number >= 1, got {n!r}")
-    u = _stations(name, "vertical subdivisions m", m)
+    u = grid_stations(name, m)
     at = [r.at(u) for r in rails]
     levels = np.arange(1, n + 1) / (n + 1)
     bars, ropes = [], []
@@ -109,12 +109,7 @@ def supports(name: str, rails: Sequence[Rail], *, divisions: int, body: Body, av
     it; a support station within a quarter of the smallest step of one of them moves half a
     step along, so that the two bars do not land on the rail in the same place."""
     _check_chain(name, rails)
-    u = _stations(name, "support divisions", divisions)
-    if len(avoid):
-        g = np.sort(np.asarray(avoid, float))
-        step = min(float(np.min(np.diff(np.r_[0.0, g, 1.0]))), 1.0 / divisions)
-        near = np.min(np.abs(u[:, None] - g[None, :]), axis=1) < 0.25 * step
-        u = np.where(near, u + 0.5 * step, u)
+    u = support_stations(name, divisions, avoid)
     at = [r.at(u) for r in rails]
     out = []
     for i in range(len(rails) - 1):
@@ -122,3 +117,19 @@ def supports(name: str, rails: Sequence[Rail], *, divisions: int, body: Body, av
         for k in range(len(u)):
             out.append(Bar(f"{name}-{a}-{b}-{k + 1}", _tuple(at[i][k]), _tuple(at[i + 1][k]), (a, b), "support", body, k + 1))
     return tuple(out)
+
+
+def grid_stations(name: str, m: int) -> np.ndarray:
+    """The arc fractions where a ladder grid of ``m`` subdivisions lands its bars on every rail."""
+    return _stations(name, "vertical subdivisions m", m)
+
+
+def support_stations(name: str, divisions: int, avoid: Sequence[float] = ()) -> np.ndarray:
+    """The arc fractions of :func:`supports` (see there for ``avoid``)."""
+    u = _stations(name, "support divisions", divisions)
+    if len(avoid):
+        g = np.sort(np.asarray(avoid, float))
+        step = min(float(np.min(np.diff(np.r_[0.0, g, 1.0]))), 1.0 / divisions)
+        near = np.min(np.abs(u[:, None] - g[None, :]), axis=1) < 0.25 * step
+        u = np.where(near, u + 0.5 * step, u)
+    return u

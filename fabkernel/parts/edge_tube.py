@@ -20,6 +20,7 @@ from typing import Iterable, Mapping
 import numpy as np
 
 from fabkernel import tables
+from fabkernel.errors import InputError
 from fabkernel.findings import Finding
 from fabkernel.model import Joint, Part
 
@@ -50,9 +51,9 @@ class NodeCut:
 
 
 def split_sweep(job):
-    """``(name, centreline, section, stock length, node cuts)`` -> (centreline, pieces, one
-    swept solid per piece, links, ends). The tube is cut at its nodes into runs, each run into
-    pieces that fit the stock; ``links[k]`` says how piece k meets piece k+1 (``"splice"`` or the
+    """``(name, centreline, section, stock length, node cuts, avoid)`` -> (centreline, pieces,
+    one swept solid per piece, links, ends). The tube is cut at its nodes into runs, each run into
+    pieces that fit the stock, with no cut inside the ``avoid`` arc intervals; ``links[k]`` says how piece k meets piece k+1 (``"splice"`` or the
     thick tube of a node), ``ends`` how the tube starts and ends (``"cap"`` or a thick tube).
     Pieces next to a node are coped onto the thick tube. Runs on a worker process."""
     from fabkernel.curves import split_centreline
@@ -60,7 +61,7 @@ def split_sweep(job):
 
     from .node import cope, node_rod
 
-    name, cl, sec, stock, cuts = job
+    name, cl, sec, stock, cuts, avoid = job
     runs, seams, rest, done = [], [], cl, 0.0
     ends = ["cap", "cap"]
     for c in sorted(cuts, key=lambda c: c.s):
@@ -80,9 +81,13 @@ def split_sweep(job):
             seams.append(c)
         done = c.s
     runs.append(rest)
-    pieces, links, nodes_at = [], [], []
+    pieces, links, start = [], [], (ends[0].s if isinstance(ends[0], NodeCut) else 0.0)
     for k, run in enumerate(runs):
-        part = split_centreline(run, stock, name=f"tube-{name}")
+        try:
+            part = split_centreline(run, stock, name=f"tube-{name}", avoid=[(a - start, b - start) for a, b in avoid])
+        except InputError:  # no cut clear of the bars: cut where the stock allows (bar.on_splice reports it)
+            part = split_centreline(run, stock, name=f"tube-{name}")
+        start += run.length
         if pieces:
             links.append(seams[k - 1])
         links.extend(["splice"] * (len(part) - 1))
@@ -131,6 +136,46 @@ class EdgeTubes:
         js = [dataclasses.replace(j, a=self.piece_id(j.a, j.location), b=self.piece_id(j.b, j.location)) for j in joints]
         fs = [dataclasses.replace(f, parts=tuple(self.piece_id(p, f.location) for p in f.parts)) for f in findings]
         return js, fs
+
+    def at_splices(self, joints: Iterable[Joint], bars: Iterable[Part]) -> tuple[list[Joint], list[Finding]]:
+        """The joints of bars that land where a tube is spliced, welded to the piece their steel
+        touches rather than the one the landing point is nearer by the centrelines: the bar's
+        surface points on the tube (its tessellation within a mm of the tube's outside) are
+        taken to the cut plane, and the bar is welded to the piece on each side that holds some
+        of them. A bar on both sides lands over the butt weld: a finding says so."""
+        bar = {p.id: p for p in bars}
+        pieces = {p.id: p for p in self.tubes if p.family == "edge_tube"}
+        by_tube: dict[str, dict[int, str]] = {}
+        for p in pieces.values():
+            by_tube.setdefault(p.fabrication["tube"], {})[p.fabrication["piece"]] = p.id
+        out, notes = [], []
+        for j in joints:
+            piece = pieces.get(j.b)
+            if j.a not in bar or piece is None or piece.fabrication["pieces"] == 1:
+                out.append(j)
+                continue
+            cl, k = piece.fabrication["centreline"], piece.fabrication["piece"]
+            near = [(end, sign) for end, sign in ((0, -1), (-1, 1))
+                    if np.linalg.norm(cl.ips[end] - np.asarray(j.location)) < 3.0 * cl.od]
+            other = by_tube[piece.fabrication["tube"]].get(k + near[0][1]) if near else None
+            if other is None:
+                out.append(j)  # far from the cuts (or at the tube's own end): the centreline names the piece
+                continue
+            end, sign = near[0]
+            cut = cl.ips[end]
+            t = cl.ips[1] - cl.ips[0] if end == 0 else cl.ips[-1] - cl.ips[-2]
+            t = t / np.linalg.norm(t)
+            pts = np.asarray([tuple(v) for v in bar[j.a].shape.tessellate(0.5)[0]], float)
+            on = pts[np.abs(np.linalg.norm(np.cross(pts - cut, t), axis=1) - cl.od / 2.0) < 1.0]
+            on = on[np.linalg.norm(on - np.asarray(j.location), axis=1) < 3.0 * cl.od]
+            side = np.sign((on - cut) @ t) * sign if len(on) else np.zeros(1)
+            names = ([j.b] if (side <= 0).any() else []) + ([other] if (side > 0).any() else [])
+            out.extend(dataclasses.replace(j, b=n) for n in names)
+            if len(names) == 2:
+                notes.append(Finding.of("bar.on_splice", parts=(j.a, *names), location=tuple(map(float, cut)),
+                                        advice="the bar's saddle weld runs over the butt weld of the splice; "
+                                               "weld the butt flush first, or move the cut"))
+        return out, notes
 
 
 def edge_tube_parts(results: Mapping[str, tuple], sections: Mapping[str, tables.CHS]) -> EdgeTubes:
