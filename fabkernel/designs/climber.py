@@ -16,7 +16,6 @@ materials and colours (``tables/``).
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +24,7 @@ from .. import tables
 from ..details.bars import BarJob, crowded, make_bar
 from ..errors import InputError
 from ..findings import Finding
-from ..forms import Rail, ladder_grid, supports
+from ..forms import Rail, grid_stations, ladder_grid, support_stations, supports
 from ..checks import ground_clearance, load_path, stock_lengths, tube_overlaps
 from ..model import Model, Part, check_parts_valid, joined
 from ..parallel import Workers
@@ -112,6 +111,19 @@ def _joined_groups(names, joints) -> list[frozenset[str]]:
     return [g for g in groups if g]
 
 
+def _landings(st: StructureSpec, curves) -> dict[str, tuple[float, ...]]:
+    """Per tube, the arc fractions where the grids' and supports' bars will land on it: the cuts
+    to stock keep clear of them."""
+    grid_u = grid_stations("grid", st.grid_m)
+    support_u = support_stations("supports", st.support_divisions, grid_u)
+    out: dict[str, set[float]] = {}
+    for rails, u in ((GRID_LOWER, grid_u), (GRID_UPPER, grid_u), (SUPPORT_LOWER, support_u), (SUPPORT_UPPER, support_u)):
+        for r in rails:
+            if r in curves:
+                out.setdefault(r, set()).update(float(x) for x in u)
+    return {r: tuple(sorted(v)) for r, v in out.items()}
+
+
 def _rails(samples, labels) -> list[Rail]:
     missing = [lb for lb in labels if lb not in samples]
     if missing:
@@ -157,31 +169,6 @@ def _hung_ropes(planned, bars) -> tuple[list[Part], list[Finding]]:
     return parts, notes
 
 
-def _at_splices(joints, bars, tubes):
-    """A bar that lands where a tube is spliced is welded to the piece its steel touches, not
-    the one its landing point is nearer by the centrelines: the nearer of the two by OCC's
-    distance between the solids."""
-    from OCP.BRepExtrema import BRepExtrema_DistShapeShape
-
-    shapes = {p.id: p.shape for p in bars + tubes}
-    pieces = {p.id: p for p in tubes if p.family == "edge_tube"}
-    out = []
-    for j in joints:
-        piece = pieces.get(j.b)
-        if j.a not in shapes or piece is None or piece.fabrication["pieces"] == 1:
-            out.append(j)
-            continue
-        tube, k = piece.fabrication["tube"], piece.fabrication["piece"]
-        near = [pid for pid, p in pieces.items() if p.fabrication["tube"] == tube and abs(p.fabrication["piece"] - k) <= 1]
-
-        def gap(pid):
-            d = BRepExtrema_DistShapeShape(shapes[j.a].wrapped, shapes[pid].wrapped)
-            return d.Value() if d.IsDone() else float("inf")
-
-        out.append(dataclasses.replace(j, b=min(near, key=gap)) if len(near) > 1 and gap(j.b) > 1e-3 else j)
-    return out
-
-
 def _surface(s: SurfaceSpec, ground, combined_points: np.ndarray):
     defaults = {layer.key: layer for layer in default_layers()}
     thick = {"ewf": s.ewf_mm, "geotextile": s.geotextile_mm, "gravel": s.gravel_mm}
@@ -198,7 +185,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     hit = mkey in cache.store
     motion = progress.stage("motion: load, clean, place", lambda: cache.get(mkey, lambda: motion_stage(project))[0], cached=hit)
     hit = ckey in cache.store
-    curves = progress.stage("curves: fit design curves", lambda: cache.get(ckey, lambda: curve_stage(project, motion))[0], cached=hit)
+    curves = progress.stage("curves: fit design curves", lambda: cache.get(ckey, lambda: curve_stage(project, motion, workers))[0], cached=hit)
     st, surf = project.section("structure"), project.section("surface")
     sizes = sizes_for(st.edge_radius_mm, st.grip_diameter_mm)
     # nothing but the footings below the surfacing: the whole placed movement is lifted
@@ -208,9 +195,10 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     lifted = [Finding.of("ground.lift", measured=lift,
                          advice=f"the movement and its curves stand {lift:.0f} mm higher than placed")] if lift else []
     sections = {name: _edge_section(sizes, name) for name in curves}
+    landings = _landings(st, curves)
     steel = progress.stage("parts: edge tubes bent, crossings resolved, cut to stock, spliced, capped", lambda: tube_stage(
         curves, sections, bend_tol=project.curves.bend_tol_mm, stock=st.stock_length_mm, spec=project.section("crossings"),
-        cache=cache, key=lkey, workers=workers, clearance=(0.0, surf.tube_clearance_mm)))
+        cache=cache, key=lkey, workers=workers, clearance=(0.0, surf.tube_clearance_mm), landings=landings))
     edges = steel.edges
     if steel.rise:  # the moves brought a tube too low: everything stood up by the shortfall
         curves, lift = {n: dc.translated((0.0, 0.0, steel.rise)) for n, dc in curves.items()}, lift + steel.rise
@@ -243,7 +231,8 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
         pending.cancel()  # a failed build does not keep the workers busy
         raise
     # a bar folded onto its neighbour or standing in a footing's ring is left out with a finding
-    bars, crowd = crowded([p for r in made for p in r.parts], footings)
+    bars, crowd = progress.stage("check: bars clear of each other and of the footings",
+                                 lambda: crowded([p for r in made for p in r.parts], footings))
     kept = {b.id for b in bars}
     bar_joints = [j for r in made for j in r.joints if j.a in kept]
     ropes, rope_notes = _hung_ropes(planned_ropes, bars)
@@ -256,7 +245,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     footings, fdesign, footing_joints = footings + more, fdesign + more_designs, footing_joints + more_joints
     # what was planned on whole tubes lands on the piece at its place
     joints, planned = edges.rename(bar_joints + footing_joints, [f for r in made for f in r.findings] + crowd + overlaps)
-    joints = _at_splices(joints, bars, tubes)
+    joints, on_splices = progress.stage("joints: bars that land on a splice", lambda: edges.at_splices(joints, bars))
     joints += edges.joints
     model = Model(project.name, tuple(tubes + caps + bars + ropes + footings + [surface]), {
         "design": "climber",
@@ -276,7 +265,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
         "crossings_joined": len(steel.resolution.nodes),
         "crossings_unresolved": len(steel.resolution.unresolved),
     }, joints)
-    return Build(project, model, tuple(lifted) + tuple(steel.findings) + tuple(edges.findings) + tuple(sizes.findings) + tuple(planned) + tuple(rope_notes),
+    return Build(project, model, tuple(lifted) + tuple(steel.findings) + tuple(edges.findings) + tuple(sizes.findings) + tuple(planned) + tuple(on_splices) + tuple(rope_notes),
                  dict(progress.times),
                  {"curves": curves, "centrelines": centrelines, "pieces": edges.pieces, "motion": motion, "sizes": sizes, "footing_designs": fdesign,
                   "ground_path": ground.samples(), "surfacing_base_z": -depth,

@@ -105,14 +105,23 @@ def curve_key(project: Project) -> Hashable:
     return ("curves", motion_key(project), project.curves.tol_mm, project.curves.r_min_mm)
 
 
-def curve_stage(project: Project, motion: MotionStage) -> dict[str, DesignCurve]:
+def _fit_job(job):
+    """``(name, points, tol, r_min)`` -> the DesignCurve; runs on a worker process."""
+    name, points, tol, r_min = job
+    try:
+        return fit(points, tol=tol, r_min=r_min, name=name)
+    except FabError as exc:
+        raise type(exc)(f"design curve {name}: {exc}") from None
+
+
+def curve_stage(project: Project, motion: MotionStage, workers=None) -> dict[str, DesignCurve]:
     """One design curve per design marker and continuous piece of its path: within the curve
     tolerance of the movement (what the filter already spent is deducted), never tighter than
-    r_min."""
+    r_min. The fits are independent: with ``workers`` they run in parallel, longest first."""
     tol = project.curves.tol_mm
     combined = motion.choreography.combined
     pieces = trajectories(combined, DESIGN_MARKERS)
-    out: dict[str, DesignCurve] = {}
+    jobs = []
     for label in DESIGN_MARKERS:
         spent = motion.filter_mm.get(label, 0.0)
         budget = tol - spent
@@ -125,8 +134,8 @@ def curve_stage(project: Project, motion: MotionStage) -> dict[str, DesignCurve]
         runs = pieces[label]
         for k, run in enumerate(runs, 1):
             name = label if len(runs) == 1 else f"{label}-{k}"
-            try:
-                out[name] = fit(run.points, tol=budget, r_min=project.curves.r_min_mm, name=name)
-            except FabError as exc:
-                raise type(exc)(f"design curve {name}: {exc}") from None
-    return out
+            jobs.append((name, run.points, budget, project.curves.r_min_mm))
+    order = sorted(range(len(jobs)), key=lambda i: -len(jobs[i][1]))
+    fitted = workers.map(_fit_job, [jobs[i] for i in order]) if workers is not None else [_fit_job(jobs[i]) for i in order]
+    by_name = {jobs[i][0]: dc for i, dc in zip(order, fitted)}
+    return {job[0]: by_name[job[0]] for job in jobs}

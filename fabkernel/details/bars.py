@@ -163,7 +163,7 @@ def make_bar(job: BarJob, index: TubeIndex, *, split: bool = True) -> BarResult:
         m = tables.material(job.material)
         part = Part(b.id, job.family, m.name, solid, section.name, None,
                     {"cut_length_mm": cut, "axis_length_mm": b.length, "mass_kg": mass_kg(solid.volume)},
-                    tables.colour(job.family))
+                    tables.colour(job.family), {"axis": (tuple(b.p0), tuple(b.p1)), "radius_mm": section.radius})
         if job.drill and b.drill_points:
             # holes across the bar, perpendicular to it and horizontal where possible
             side = np.cross(axis, (0.0, 0.0, 1.0))
@@ -223,11 +223,23 @@ def crowded(bars: Sequence[Part], others: Sequence[Part], *, most_mm3: float = 1
     def meet(a, b):
         return bool(np.all(a[0] <= b[1]) and np.all(b[0] <= a[1]))
 
+    def touch(a, b):  # the axes first, then OCC's distance: most pairs whose boxes meet are apart
+        from OCP.BRepExtrema import BRepExtrema_DistShapeShape
+
+        if "axis" in a.fabrication and "axis" in b.fabrication:
+            (p0, p1), (q0, q1) = (np.asarray(x.fabrication["axis"], float) for x in (a, b))
+            _, _, gap = _segments_gap(p0, p1, q0, q1)
+            if gap > a.fabrication["radius_mm"] + b.fabrication["radius_mm"] + 1e-3:
+                return False
+        d = BRepExtrema_DistShapeShape(a.shape.wrapped, b.shape.wrapped)
+        return not d.IsDone() or d.Value() < 1e-6
+
     fixed = [(p, box(p)) for p in others if p.shape is not None]
     kept, notes = [], []
     for bar in bars:
         bb = box(bar)
-        hit = next((p for p, pb in fixed if meet(bb, pb) and common_volume(bar.shape, p.shape) > most_mm3), None)
+        hit = next((p for p, pb in fixed if meet(bb, pb) and touch(bar, p)
+                    and common_volume(bar.shape, p.shape) > most_mm3), None)
         if hit is None:
             kept.append(bar)
             fixed.append((bar, bb))
@@ -236,3 +248,18 @@ def crowded(bars: Sequence[Part], others: Sequence[Part], *, most_mm3: float = 1
         notes.append(Finding.of("bar.crowded", parts=(bar.id, hit.id), location=mid,
                                 advice=f"would share steel with {hit.id}; left out"))
     return kept, notes
+
+
+def _segments_gap(p0, p1, q0, q1) -> tuple[float, float, float]:
+    """Closest approach of segments p0p1 and q0q1: parameters on each and the distance (mm)."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
+    c, b = d1 @ r, d1 @ d2
+    den = a * e - b * b
+    s = float(np.clip((b * f - c * e) / den, 0.0, 1.0)) if den > 1e-12 * a * e else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        t, s = 0.0, float(np.clip(-c / a, 0.0, 1.0))
+    elif t > 1.0:
+        t, s = 1.0, float(np.clip((b - c) / a, 0.0, 1.0))
+    return s, t, float(np.linalg.norm(p0 + s * d1 - (q0 + t * d2)))
