@@ -142,7 +142,18 @@ def _image_is_blank(image) -> bool:
     return arr.size == 0 or int(arr.max()) == int(arr.min())
 
 
-def _render_vtk(model: Model, tmp: Path, size: tuple[int, int], edges: bool, tolerance: float, angular: float) -> None:
+def _frame_bounds(model: Model, frame) -> tuple | None:
+    """The box (xmin, xmax, ymin, ymax, zmin, zmax) of the parts named in ``frame``, by OCC."""
+    boxes = [p.shape.bounding_box() for p in model.parts if p.id in frame and p.shape is not None]
+    if not boxes:
+        return None
+    lo = [min(getattr(b.min, a) for b in boxes) for a in "XYZ"]
+    hi = [max(getattr(b.max, a) for b in boxes) for a in "XYZ"]
+    return lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]
+
+
+def _render_vtk(model: Model, tmp: Path, size: tuple[int, int], edges: bool, tolerance: float, angular: float,
+                frame=None) -> None:
     from cadquery.occ_impl.assembly import toVTKAssy
     from vtkmodules.vtkIOImage import vtkPNGWriter
     from vtkmodules.vtkRenderingCore import vtkMapper, vtkRenderer, vtkWindowToImageFilter
@@ -169,6 +180,8 @@ def _render_vtk(model: Model, tmp: Path, size: tuple[int, int], edges: bool, tol
         bounds = _bounds(props)
         if bounds is None:
             raise PreviewError(f"model {model.name!r}: the shapes gave no triangles to draw")
+        if frame is not None:  # framed on what the picture is about (the ground runs out of it)
+            bounds = _frame_bounds(model, set(frame)) or bounds
         # draw edges just in front of the faces they lie on
         vtkMapper.SetResolveCoincidentTopologyToPolygonOffset()
         vtkMapper.SetResolveCoincidentTopologyPolygonOffsetParameters(1, 1)
@@ -303,6 +316,7 @@ def render_preview(
     edges: bool = True,
     tolerance: float = 5e-3,
     angular_tolerance: float = 0.3,
+    frame=None,
 ) -> Path:
     """Write an isometric PNG of every Part with a shape; returns ``path``.
 
@@ -310,6 +324,8 @@ def render_preview(
     (thin dark B-rep edges) and ``tolerance`` (tessellation deviation, relative to each part's
     size) and ``angular_tolerance`` (radians between facets; it sets the triangle count of
     tubes, and so the time: 0.1 is about six times slower than 0.3) apply to the VTK route; the matplotlib route draws faces only.
+    ``frame``: the ids of the parts the view is fitted to (default: all; VTK route), e.g. the
+    structure without the ground it stands on.
     """
     size = _check_size(size)
     if backend not in ("auto", "vtk", "matplotlib"):
@@ -321,10 +337,10 @@ def render_preview(
         if backend == "matplotlib":
             _render_matplotlib(model, tmp, size)
         elif backend == "vtk":
-            _render_vtk(model, tmp, size, edges, tolerance, angular_tolerance)
+            _render_vtk(model, tmp, size, edges, tolerance, angular_tolerance, frame)
         else:
             try:
-                _render_vtk(model, tmp, size, edges, tolerance, angular_tolerance)
+                _render_vtk(model, tmp, size, edges, tolerance, angular_tolerance, frame)
             except PreviewError:
                 if tmp.exists():
                     tmp.unlink()

@@ -60,8 +60,14 @@ def _plans(build, folder: Path, options) -> dict[str, Path]:
     return {"plan": draw_plan(build, folder / "plan.png"), "elevation": draw_elevation(build, folder / "elevation.png")}
 
 
+#: part families that are ground, not structure: the preview is framed on the rest
+GROUND_FAMILIES = frozenset({"protective_surface"})
+
+
 def _preview(build, folder: Path, options) -> dict[str, Path]:
-    return {"preview": render_preview(build.model, folder / "preview.png", size=options.get("size", (1600, 1000)))}
+    frame = [p.id for p in build.model.parts if p.family not in GROUND_FAMILIES and p.shape is not None]
+    return {"preview": render_preview(build.model, folder / "preview.png", size=options.get("size", (1600, 1000)),
+                                      frame=frame or None)}
 
 
 WRITERS: dict[str, Writer] = {w.name: w for w in (
