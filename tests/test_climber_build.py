@@ -107,7 +107,7 @@ def test_counts_follow_the_design_rules(built):
     planned = 2 * 3 * (st.grid_m - 1) + 2 * 3 * (st.support_divisions - 1)
     bars = m.family("grid_bar") + m.family("vertical_bar")
     made = len(bars)
-    left_out = [f for f in build.findings if f.rule in ("bar.passage", "bar.min_angle", "bar.min_clear", "bar.not_made")]
+    left_out = [f for f in build.findings if f.rule in ("bar.passage", "bar.min_angle", "bar.min_clear", "bar.not_made", "bar.crowded")]
     split = [f.parts[0] for f in build.findings_of("bar.split")]
     halves = {h for f in build.findings_of("bar.split") for h in f.parts[1:3]}
     assert all(h.startswith(f.parts[0] + "-via-") for f in build.findings_of("bar.split") for h in f.parts[1:3])
@@ -144,13 +144,15 @@ def test_sections_follow_the_ratio_table(built):
 def test_tubes_follow_their_design_curves(built):
     build, _, _ = built
     tol = build.project.curves.bend_tol_mm
+    moved = {f.parts[0].removeprefix("tube-"): f.measured for f in build.findings_of("tube.moved")}
     for name, cl in build.centrelines.items():
-        assert cl.deviation.max <= tol + 1e-9
+        # within the bending tolerance, plus what the crossings moved it (reported per tube)
+        assert cl.deviation.max <= tol + moved.get(name, 0.0) + 1e-9, name
         design = build.curves[name].sample(2000)
         from scipy.spatial import cKDTree
 
         d, _ = cKDTree(cl.sample(5.0)).query(design)
-        assert d.max() <= tol + 5.0  # sampled at 5 mm: chord error below that
+        assert d.max() <= tol + moved.get(name, 0.0) + 5.0  # sampled at 5 mm: chord error below that
 
 
 def test_bars_end_on_their_tubes_and_enter_none(built):
@@ -174,7 +176,10 @@ def test_bars_end_on_their_tubes_and_enter_none(built):
 
     for bar in bars:
         own = [j.b for j in build.model.joints if j.a == bar.id]  # the pieces it is welded to
-        assert len(own) == 2 and all(n in tubes for n in own), bar.id
+        # one piece of each of its two tubes, or both pieces where it lands on a splice (and says so)
+        spliced = {p for f in build.findings_of("bar.on_splice") if f.parts[0] == bar.id for p in f.parts[1:]}
+        assert len(own) == 2 + (len(spliced) > 0) and all(n in tubes for n in own), bar.id
+        assert len({tubes[n].fabrication["tube"] for n in own}) == 2, bar.id
         assert {tubes[n].fabrication["tube"] for n in own} <= {n for n in bar.id.split("-") if n in build.curves}
         corners = np.array([tuple(v.center()) for v in bar.shape.vertices()])
         for name in own:  # the cut ends lie on the tube's outer surface
@@ -363,7 +368,8 @@ def test_every_joint_is_a_contact_in_the_step_file(built):
     assert {j.kind for j in joints} == {"weld", "slide", "bears"}
     bars = {p.id for p in build.model.family("grid_bar") + build.model.family("vertical_bar")}
     assert {j.a for j in joints if j.a in bars} == bars  # every bar made is welded at both ends
-    assert all(sum(j.a == b for j in joints) == 2 for b in bars)
+    spliced = {f.parts[0] for f in build.findings_of("bar.on_splice")}
+    assert all(sum(j.a == b for j in joints) == 2 + (b in spliced) for b in bars)
     surf = build.project.surface
     base = -(surf.ewf_mm + surf.geotextile_mm + surf.gravel_mm)
     for j in joints:

@@ -1,0 +1,100 @@
+"""No two solids share steel: the STEP file read back, every pair of solids whose boxes touch
+intersected with OCC (BRepAlgoAPI_Common), on the example and on a build from a second
+recording of the shared data (an everyday movement, not the bundled jump)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from fabkernel.export import read_step
+from fabkernel.model import precise_volume
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[1]
+HDM = ROOT.parent / "shared" / "data" / "mocap" / "HDM_mm_01-02_03_120.c3d"
+#: the most two solids may share (mm^3): booleans of touching faces leave slivers of this order
+SHARED_MAX_MM3 = 1.0
+
+
+def _shared(step: Path) -> list[tuple[str, str, float]]:
+    from build123d import Solid
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_Common
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRepBndLib import BRepBndLib
+
+    solids = [(name, Solid(s.wrapped)) for name, s in read_step(step) if type(s).__name__ == "Solid"]
+    # the surfacing layers are ground, not steel: the footings stand in them on purpose
+    solids = [(n, s) for n, s in solids if not n.startswith("surface")]
+    boxes = []
+    for _, s in solids:
+        b = Bnd_Box()
+        BRepBndLib.Add_s(s.wrapped, b)
+        boxes.append(b)
+    out = []
+    for i in range(len(solids)):
+        for j in range(i + 1, len(solids)):
+            if boxes[i].IsOut(boxes[j]):
+                continue
+            v = precise_volume(Solid(BRepAlgoAPI_Common(solids[i][1].wrapped, solids[j][1].wrapped).Shape()))
+            if v > SHARED_MAX_MM3:
+                out.append((solids[i][0], solids[j][0], round(v, 1)))
+    return out
+
+
+def _build(project, out: Path, workers):
+    from fabkernel.designs import run
+    from fabkernel.export import write_outputs
+
+    build = run(project, workers=workers)
+    write_outputs(build, out, writers=("step",))
+    return build
+
+
+@pytest.fixture(scope="module")
+def example(tmp_path_factory, workers):
+    from fabkernel.project import load_project
+
+    out = tmp_path_factory.mktemp("example")
+    build = _build(load_project(ROOT / "examples" / "climber.toml"), out, workers)
+    return build, _shared(out / "model.step")
+
+
+def _tube(build, part_id: str) -> str:
+    return build.model.part(part_id).fabrication.get("tube", part_id) if part_id.startswith("tube-") else part_id
+
+
+def test_what_shares_steel_is_a_crossing_the_build_reports(example):
+    """Nothing shares steel silently: every pair that does is two edge tubes at a crossing that
+    a failing finding of rule crossing.unresolved names."""
+    build, shared = example
+    unresolved = [{p.removeprefix("tube-") for p in f.parts} for f in build.findings_of("crossing.unresolved")]
+    assert all(f.severity.value == "fail" for f in build.findings_of("crossing.unresolved"))
+    for a, b, _ in shared:
+        assert {_tube(build, a), _tube(build, b)} in unresolved, (a, b)
+
+
+@pytest.mark.xfail(strict=True, reason="issue 10: three flat crossings of the example (the heels at 17 degrees, a wrist on the "
+                                       "waist) need more than the 40 mm limit to separate and are too flat to weld")
+def test_the_example_shares_no_steel(example):
+    build, shared = example
+    assert not build.findings_of("crossing.unresolved")
+    assert shared == []
+
+
+@pytest.mark.skipif(not HDM.is_file(), reason="the shared recordings are not beside the checkout")
+def test_a_second_recording_shares_no_steel(tmp_path, workers):
+    from fabkernel.project import load_project
+
+    text = (ROOT / "examples" / "climber.toml").read_text()
+    text = text.replace('file = "sample"', f'file = "{HDM}"')
+    import re
+
+    text = re.sub(r"start_s = [0-9.]+", "start_s = 10.0", text)
+    text = re.sub(r"stop_s = [0-9.]+", "stop_s = 14.0", text)
+    (tmp_path / "hdm.toml").write_text(text)
+    build = _build(load_project(tmp_path / "hdm.toml"), tmp_path / "out", workers)
+    assert not build.findings_of("crossing.unresolved")
+    assert _shared(tmp_path / "out" / "model.step") == []
