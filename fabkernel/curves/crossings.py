@@ -48,6 +48,8 @@ __all__ = ["Crossing", "Node", "Resolution", "RULES", "crossing_angle", "cut_at"
 RULES = ("auto", "separate", "join")
 #: rounds of measure-and-move before a crossing still short is given up
 MAX_ROUNDS = 12
+#: passes that re-rule one place each before a failing tube has all its places re-ruled at once
+FEW_PASSES = 8
 #: a separated crossing is pushed this much (mm) past its need, so float noise cannot leave it short
 OVERSHOOT_MM = 0.5
 #: a joined crossing is seated when its axes are at most this much (mm) farther apart than the seat allows
@@ -434,17 +436,24 @@ def resolve_crossings(
             raise InputError(f"resolve_crossings: {label} = {v!r}; give a finite distance in mm")
     original = dict(centrelines)
     forced: list[_Place] = []
+    attempts = 0
     while True:
         cls, disp, places, failure = _attempt(original, radii, gap, limit_mm, rule, fade_mm, min_angle_deg, forced)
         if failure is None:
             break
-        # the place that moved the failing tube most is ruled again, and the pass starts over
-        name, why, p = failure
-        no_join = _joinable(p.first, original, radii, limit_mm, min_angle_deg)
-        if p.rule == "separate" and rule == "auto" and not no_join:
-            p.rule = "join"  # the separation ran into a limit: weld the crossing instead
-        else:
-            p.rule, p.why = "unresolved", f"moving tube {name}: {why}" + (f"; {no_join}" if no_join else "")
+        # the place that moved the failing tube most is ruled again, and the pass starts over;
+        # after a few such passes, every place of that tube at once (a knot of crossings would
+        # otherwise take a pass per place)
+        name, why, worst = failure
+        attempts += 1
+        again = [worst] if attempts <= FEW_PASSES else \
+            [p for p in places if p.rule != "unresolved" and name in (p.first.a, p.first.b)]
+        for p in again:
+            no_join = _joinable(p.first, original, radii, limit_mm, min_angle_deg)
+            if p.rule == "separate" and rule == "auto" and not no_join:
+                p.rule = "join"  # the separation ran into a limit: weld the crossing instead
+            else:
+                p.rule, p.why = "unresolved", f"moving tube {name}: {why}" + (f"; {no_join}" if no_join else "")
         forced = places
     final = _crossings(cls, radii, gap)
     separated, nodes, unresolved = [], [], []
