@@ -26,6 +26,7 @@ _LAZY = {
     "biarc_chain": "biarc",
     "Clash": "clearance",
     "find_clashes": "clearance",
+    "segment_distance": "clearance",
     "piece_at": "splitting",
     "splice_straight_mm": "splitting",
     "split_centreline": "splitting",

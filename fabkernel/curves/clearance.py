@@ -174,6 +174,12 @@ def _segment_pairs(P0, P1, Q0, Q1):
     return s, t, np.sqrt(np.einsum("ij,ij->i", gap, gap))
 
 
+def segment_distance(p0, p1, q0, q1) -> float:
+    """Closest distance (mm) between the segments p0p1 and q0q1 (3-vectors)."""
+    a = [np.asarray(x, float).reshape(1, 3) for x in (p0, p1, q0, q1)]
+    return float(_segment_pairs(*a)[2][0])
+
+
 def _refine_polylines(ca: _Curve, cb: _Curve, ua: float, ub: float, same: bool):
     """Closest pair near (ua, ub) of two polylines, exactly: every pair of their segments within
     three sample spacings of the start pair, segment to segment in closed form."""

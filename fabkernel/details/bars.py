@@ -17,7 +17,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from fabkernel import tables
-from fabkernel.curves import dist_to_polyline
+from fabkernel.curves import dist_to_polyline, segment_distance
 from fabkernel.errors import FabError, InputError
 from fabkernel.findings import Finding
 from fabkernel.model import Joint, Part
@@ -228,8 +228,7 @@ def crowded(bars: Sequence[Part], others: Sequence[Part], *, most_mm3: float = 1
 
         if "axis" in a.fabrication and "axis" in b.fabrication:
             (p0, p1), (q0, q1) = (np.asarray(x.fabrication["axis"], float) for x in (a, b))
-            _, _, gap = _segments_gap(p0, p1, q0, q1)
-            if gap > a.fabrication["radius_mm"] + b.fabrication["radius_mm"] + 1e-3:
+            if segment_distance(p0, p1, q0, q1) > a.fabrication["radius_mm"] + b.fabrication["radius_mm"] + 1e-3:
                 return False
         d = BRepExtrema_DistShapeShape(a.shape.wrapped, b.shape.wrapped)
         return not d.IsDone() or d.Value() < 1e-6
@@ -249,17 +248,3 @@ def crowded(bars: Sequence[Part], others: Sequence[Part], *, most_mm3: float = 1
                                 advice=f"would share steel with {hit.id}; left out"))
     return kept, notes
 
-
-def _segments_gap(p0, p1, q0, q1) -> tuple[float, float, float]:
-    """Closest approach of segments p0p1 and q0q1: parameters on each and the distance (mm)."""
-    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
-    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
-    c, b = d1 @ r, d1 @ d2
-    den = a * e - b * b
-    s = float(np.clip((b * f - c * e) / den, 0.0, 1.0)) if den > 1e-12 * a * e else 0.0
-    t = (b * s + f) / e
-    if t < 0.0:
-        t, s = 0.0, float(np.clip(-c / a, 0.0, 1.0))
-    elif t > 1.0:
-        t, s = 1.0, float(np.clip((b - c) / a, 0.0, 1.0))
-    return s, t, float(np.linalg.norm(p0 + s * d1 - (q0 + t * d2)))
