@@ -223,21 +223,17 @@ def crowded(bars: Sequence[Part], others: Sequence[Part], *, most_mm3: float = 1
     def meet(a, b):
         return bool(np.all(a[0] <= b[1]) and np.all(b[0] <= a[1]))
 
-    def touch(a, b):  # the axes first, then OCC's distance: most pairs whose boxes meet are apart
-        from OCP.BRepExtrema import BRepExtrema_DistShapeShape
-
+    def near(a, b):  # the axes first: most pairs whose boxes meet stand apart
         if "axis" in a.fabrication and "axis" in b.fabrication:
             (p0, p1), (q0, q1) = (np.asarray(x.fabrication["axis"], float) for x in (a, b))
-            if segment_distance(p0, p1, q0, q1) > a.fabrication["radius_mm"] + b.fabrication["radius_mm"] + 1e-3:
-                return False
-        d = BRepExtrema_DistShapeShape(a.shape.wrapped, b.shape.wrapped)
-        return not d.IsDone() or d.Value() < 1e-6
+            return segment_distance(p0, p1, q0, q1) <= a.fabrication["radius_mm"] + b.fabrication["radius_mm"] + 1e-3
+        return True  # (OCC's distance is slower here than the boolean itself: 1.5 s against 0.15 s)
 
     fixed = [(p, box(p)) for p in others if p.shape is not None]
     kept, notes = [], []
     for bar in bars:
         bb = box(bar)
-        hit = next((p for p, pb in fixed if meet(bb, pb) and touch(bar, p)
+        hit = next((p for p, pb in fixed if meet(bb, pb) and near(bar, p)
                     and common_volume(bar.shape, p.shape) > most_mm3), None)
         if hit is None:
             kept.append(bar)
