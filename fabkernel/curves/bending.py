@@ -202,6 +202,11 @@ class Centreline:
         except Exception as exc:  # OCC refuses to connect the edges
             raise GeometryError(f"line-arc centreline with {self.n_bends} bends could not be joined into a wire: {exc}") from exc
 
+    def with_ips(self, ips) -> "Centreline":
+        """The centreline of the same die, clamp and tube on other IPs (a move or a cut of this
+        one); no deviation is carried (it is measured against a design, which moved)."""
+        return centreline_from_ips(ips, clr=self.clr, clamp=self.clamp, od=self.od, section=self.section)
+
     def sample(self, step: float = CENTRELINE_SAMPLE_MM) -> np.ndarray:
         """Points along the centreline about ``step`` apart."""
         f = self._fillet if self._fillet is not None else _fillet(self.ips, self.clr)

@@ -40,7 +40,7 @@ import numpy as np
 from fabkernel.errors import GeometryError, InputError
 
 from ._linearc_geom import _fillet
-from .bending import Centreline, centreline_from_ips
+from .bending import Centreline
 from .clearance import find_clashes
 
 __all__ = ["Crossing", "Node", "Resolution", "RULES", "crossing_angle", "cut_at", "point_at", "resolve_crossings", "sub_centreline"]
@@ -74,7 +74,6 @@ class Crossing:
     point_b: tuple[float, float, float]
     distance: float  #: of the axes (mm)
     need: float  #: radii plus the gap (mm)
-    touch: float  #: radii only: closer than this, the tubes share steel (mm)
 
 
 @dataclass(frozen=True)
@@ -145,10 +144,6 @@ def _ip_positions(cl: Centreline) -> np.ndarray:
     return np.array([0.0] + arcs + [lay[-1][3]])
 
 
-def _rebuilt(cl: Centreline, ips: np.ndarray) -> Centreline:
-    return centreline_from_ips(ips, clr=cl.clr, clamp=cl.clamp, od=cl.od, section=cl.section)
-
-
 def cut_at(cl: Centreline, s: float) -> tuple[Centreline, Centreline]:
     """``cl`` cut at arc length ``s`` into the piece before and the piece after, anywhere: on a
     straight, or inside a bend (the bend is shared: the piece before ends on its first part, the
@@ -175,7 +170,7 @@ def cut_at(cl: Centreline, s: float) -> tuple[Centreline, Centreline]:
         ip2 = p + cl.clr * math.tan((theta - a) / 2.0) * t
         before = np.vstack([cl.ips[: k + 1], ip1, p])
         after = np.vstack([p, ip2, cl.ips[k + 2:]])
-    return _rebuilt(cl, before), _rebuilt(cl, after)
+    return cl.with_ips(before), cl.with_ips(after)
 
 
 def sub_centreline(cl: Centreline, s0: float, s1: float) -> Centreline:
@@ -199,7 +194,7 @@ def _crossings(cls: Mapping[str, Centreline], radii: Mapping[str, float], gap: f
         a, b = names[c.a], names[c.b]
         need = radii[a] + radii[b] + gap
         if c.distance < need:
-            out.append(Crossing(a, b, c.s_a, c.s_b, c.point_a, c.point_b, c.distance, need, radii[a] + radii[b]))
+            out.append(Crossing(a, b, c.s_a, c.s_b, c.point_a, c.point_b, c.distance, need))
     return out
 
 
@@ -299,7 +294,6 @@ class _Place:
 
     def __init__(self, rule: str, c: Crossing):
         self.rule, self.first = rule, c
-        self.at = {c.a: np.array(c.point_a), c.b: np.array(c.point_b)} if c.a != c.b else None
         self.pa, self.pb = np.array(c.point_a), np.array(c.point_b)
         self.pull = 0.0  #: how far this place has pushed its tubes (mm): a node's pull, a separation's pushes
         self.why = ""
@@ -402,7 +396,7 @@ def _attempt(original, radii, gap, limit, rule, fade, min_angle, forced):
                 return cls, disp, places, (name, f"it would move {far:.0f} mm in all, more than the limit of {limit:g} mm", worst)
             try:
                 trial = _keep_straights(original[name], original[name].ips + trial) - original[name].ips
-                moved = _rebuilt(original[name], original[name].ips + trial)
+                moved = original[name].with_ips(original[name].ips + trial)
             except GeometryError as exc:
                 return cls, disp, places, (name, str(exc), worst)
             why = _ok(moved, original[name])

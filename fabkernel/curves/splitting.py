@@ -42,7 +42,7 @@ from fabkernel import tables
 from fabkernel.errors import GeometryError, InputError
 
 from ._linearc_geom import _fillet, _fillet_dist
-from .bending import Centreline, centreline_from_ips
+from .bending import Centreline
 
 __all__ = ["piece_at", "splice_straight_mm", "split_centreline"]
 
@@ -255,7 +255,7 @@ def _pieces(cl: Centreline, spans, cuts: Sequence[float]) -> list[Centreline]:
     out = []
     for (k0, p0), (k1, p1) in zip(ends, ends[1:]):
         ips = np.vstack([p0, cl.ips[k0 + 1 : k1 + 1], p1])
-        out.append(centreline_from_ips(ips, clr=cl.clr, clamp=cl.clamp, od=cl.od, section=cl.section))
+        out.append(cl.with_ips(ips))
     return out
 
 

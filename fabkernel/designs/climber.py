@@ -140,7 +140,7 @@ def _bar_jobs(samples, st: StructureSpec, sizes: Sizes):
     g_up = ladder_grid("grid-upper", _rails(samples, GRID_UPPER), m=st.grid_m, n=st.grid_n, body="upper")
     # a support chain shares a rail with the other side's grid (the shoulders): its bars land
     # between the grid's, not on them
-    grid_u = np.arange(1, st.grid_m) / st.grid_m
+    grid_u = grid_stations("grid", st.grid_m)
     s_lo = supports("support-lower", _rails(samples, SUPPORT_LOWER), divisions=st.support_divisions, body="lower", avoid=grid_u)
     s_up = supports("support-upper", _rails(samples, SUPPORT_UPPER), divisions=st.support_divisions, body="upper", avoid=grid_u)
     jobs = ([BarJob(b, sizes.grid_lower, "grid_bar", True) for b in g_lo.bars]
@@ -192,8 +192,6 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     radius = max(sizes.edge_lower.radius, sizes.edge_upper.radius)
     lkey = ("lifted", ckey, surf.tube_clearance_mm, radius, project.curves.bend_tol_mm)
     curves, lift = cache.get(lkey, lambda: _lifted(curves, surf.tube_clearance_mm, radius, project.curves.bend_tol_mm))[0]
-    lifted = [Finding.of("ground.lift", measured=lift,
-                         advice=f"the movement and its curves stand {lift:.0f} mm higher than placed")] if lift else []
     sections = {name: _edge_section(sizes, name) for name in curves}
     landings = _landings(st, curves)
     steel = progress.stage("parts: edge tubes bent, crossings resolved, cut to stock, spliced, capped", lambda: tube_stage(
@@ -202,11 +200,11 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     edges = steel.edges
     if steel.rise:  # the moves brought a tube too low: everything stood up by the shortfall
         curves, lift = {n: dc.translated((0.0, 0.0, steel.rise)) for n, dc in curves.items()}, lift + steel.rise
-        lifted = [Finding.of("ground.lift", measured=lift,
-                             advice=f"the movement and its curves stand {lift:.0f} mm higher than placed")]
+    lifted = [Finding.of("ground.lift", measured=lift,
+                         advice=f"the movement and its curves stand {lift:.0f} mm higher than placed")] if lift else []
     tubes, caps = edges.tubes + edges.sleeves, edges.caps
     centrelines = edges.centrelines
-    index = TubeIndex(centrelines, {name: _edge_section(sizes, name) for name in centrelines})
+    index = TubeIndex(centrelines, sections)
     jobs, planned_ropes = progress.stage("parts: grids, supports, ropes", lambda: _bar_jobs(index.axes, st, sizes))
     # the bars (most of the kernel work after the tubes) are cut on the workers while this
     # process checks the clearances and makes the footings and the surface
@@ -259,7 +257,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
                                                    max(d.height_range()[1] for d in fdesign)),
         "footing_designs": len(set(fdesign)),
         "planned_bars": len(jobs),
-        "omitted_bars": sum(not r.parts for r in made) + len({b for f in crowd for b in f.parts[:1]}),
+        "omitted_bars": sum(not r.parts for r in made) + len(crowd),  # one bar.crowded finding per bar left out
         "tube_overlaps": len(overlaps),
         "crossings_separated": len(steel.resolution.separated),
         "crossings_joined": len(steel.resolution.nodes),

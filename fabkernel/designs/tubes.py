@@ -18,7 +18,7 @@ from typing import Mapping
 import numpy as np
 
 from .. import tables
-from ..curves import centreline_from_ips, design_points, measure_deviation
+from ..curves import design_points, measure_deviation
 from ..curves.crossings import Resolution, point_at, resolve_crossings, sub_centreline
 from ..findings import Finding
 from ..parallel import Workers
@@ -126,9 +126,7 @@ def tube_stage(curves, sections: Mapping[str, tables.CHS], *, bend_tol: float, s
         low = min(float(cl.sample()[:, 2].min()) - radii[n] for n, cl in cls.items())
         rise = max(0.0, top + clear - low)
         if rise:
-            cls = {n: dataclasses.replace(
-                centreline_from_ips(cl.ips + [0.0, 0.0, rise], clr=cl.clr, clamp=cl.clamp, od=cl.od, section=cl.section),
-                deviation=cl.deviation) for n, cl in cls.items()}
+            cls = {n: dataclasses.replace(cl.with_ips(cl.ips + [0.0, 0.0, rise]), deviation=cl.deviation) for n, cl in cls.items()}
     res = dataclasses.replace(res, centrelines=cls, nodes=tuple(
         dataclasses.replace(n, point=tuple(map(float, point_at(cls[n.thin], n.s_thin)[0]))) for n in res.nodes))
     cuts, places = _node_cuts(res, radii)

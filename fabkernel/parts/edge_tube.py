@@ -100,7 +100,8 @@ def split_sweep(job):
         tools = [x for x in ((ends[0] if k == 0 else links[k - 1]), (ends[1] if k == n - 1 else links[k]))
                  if isinstance(x, NodeCut)]
         if tools:
-            mid = piece.sample()[len(piece.sample()) // 2]
+            samples = piece.sample()
+            mid = samples[len(samples) // 2]
             solid = cope(solid, [node_rod(t.rod, t.radius) for t in tools], mid, pid)
         solids.append(solid)
     names = lambda xs: [x.thick if isinstance(x, NodeCut) else x for x in xs]  # noqa: E731
