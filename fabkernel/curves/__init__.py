@@ -28,6 +28,7 @@ _LAZY = {
     "find_clashes": "clearance",
     "segment_distance": "clearance",
     "piece_at": "splitting",
+    "rail_stations": "crossings",
     "splice_straight_mm": "splitting",
     "split_centreline": "splitting",
     "dist_to_polyline": "_linearc_geom",

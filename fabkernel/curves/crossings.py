@@ -137,6 +137,25 @@ def point_at(cl: Centreline, s: float) -> tuple[np.ndarray, np.ndarray]:
     return p, -math.sin(a) * f.u[k] + math.cos(a) * f.v[k]
 
 
+def rail_stations(cl: Centreline, *, max_turn_deg: float = 3.0, max_step_mm: float = 250.0):
+    """Arc lengths, points and unit tangents along ``cl``: every straight's and bend's ends,
+    bends in steps of at most ``max_turn_deg`` and straights of at most ``max_step_mm``. The
+    tangents are the exact ones of the lines and arcs (not differences of the points)."""
+    f, lay = _layout(cl)
+    s_all: list[float] = []
+    for kind, _k, s0, s1 in lay:
+        if s1 - s0 <= 1e-9:
+            continue
+        step = max_step_mm if kind == "line" else cl.clr * math.radians(max_turn_deg)
+        n = max(1, int(math.ceil((s1 - s0) / step)))
+        s_all.extend(np.linspace(s0, s1, n + 1)[:-1])
+    s_all.append(lay[-1][3])
+    s = np.asarray(s_all)
+    s = s[np.r_[True, np.diff(s) > 1e-6]]
+    pts, tan = zip(*(point_at(cl, x) for x in s))
+    return s, np.asarray(pts), np.asarray(tan)
+
+
 def _ip_positions(cl: Centreline) -> np.ndarray:
     """Arc position of every IP: the ends at 0 and L, each bend's IP at the middle of its arc."""
     _, lay = _layout(cl)
