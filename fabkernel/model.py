@@ -84,8 +84,8 @@ class Part(FrozenMappings):
 #: the id a Joint gives the ground a footing bears on
 GROUND = "ground"
 #: kinds of joint: welded in the shop or on site, sliding (a telescopic footing, clamped), bearing
-#: (a plate on its foundation)
-JOINT_KINDS = ("weld", "slide", "bears")
+#: (a plate on its foundation), bolted (a sheet to the fins welded on its tube)
+JOINT_KINDS = ("weld", "slide", "bears", "bolt")
 
 
 @dataclass(frozen=True)

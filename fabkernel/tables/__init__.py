@@ -343,6 +343,21 @@ def stock_lengths(product: str = "chs") -> tuple[float, ...]:
 
 
 @cache
+def sheet_materials() -> Mapping[str, Mapping[str, str]]:
+    """The sheet materials of ``sheet_materials.csv`` by id: name, thickness, density and the
+    tightest cold bend as a multiple of the thickness, each row with its source."""
+    rows = {}
+    for r in _keyed("sheet_materials.csv", "id"):
+        for k in ("thickness_mm", "density_kg_m3", "min_cold_bend_x_t"):
+            if not float(r[k]) > 0:
+                raise InputError(f"sheet_materials.csv: row {r['id']!r} needs a positive {k}")
+        if not r["source"].strip():
+            raise InputError(f"sheet_materials.csv: row {r['id']!r} has no source")
+        rows[r["id"]] = MappingProxyType(dict(r))
+    return MappingProxyType(rows)
+
+
+@cache
 def parameter_ranges() -> Mapping[str, Range]:
     """Every project-file field with a range, keyed ``section.field``."""
     return MappingProxyType({r["field"]: Range(r["field"], float(r["min"]), float(r["max"]), r["unit"], r["source"])
