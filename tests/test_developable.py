@@ -92,3 +92,39 @@ def test_the_development_carries_points_back_onto_the_strip():
     for i in range(0, 50, 7):
         q2 = np.einsum("k,kd->d", w[(i + 1) % 50], t2[k[i]])
         assert np.linalg.norm(strip.to_3d(q2)[0] - p3[i]) == pytest.approx(np.linalg.norm(q2 - p2[i]), abs=1e-6)
+
+
+def _converging_rails():
+    """Rail A straight along x; rail B 400 mm beside it for 1.5 m, then closing in to 60 mm."""
+    s = np.linspace(0.0, 3000.0, 61)
+    a = np.stack([s, np.zeros_like(s), np.zeros_like(s)], axis=1)
+    y = np.where(s < 1500.0, 400.0, 400.0 - (s - 1500.0) * (340.0 / 1500.0))
+    b = np.stack([s, y, np.zeros_like(s)], axis=1)
+    tb = np.gradient(b, axis=0)
+    tb /= np.linalg.norm(tb, axis=1)[:, None]
+    return developable_strip(s, a, np.tile([1.0, 0, 0], (61, 1)), s, b, tb)
+
+
+def test_a_stretch_where_the_rails_close_in_has_no_panel_and_says_where():
+    from fabkernel.parts.panel import PanelRules, panels_between
+
+    strip = _converging_rails()
+    panels, notes = panels_between(("LA", "RA"), strip, (20.0, 20.0), joints_at=np.array([0.5]),
+                                   rules=PanelRules(min_width_mm=100.0), sheet_size=(1480.0, 2980.0), min_cold_bend_mm=1200.0)
+    close = [f for f in notes if f.rule == "panel.rails_close"]
+    assert len(close) == 1 and close[0].measured < 100.0 and close[0].location[0] > 2200.0
+    assert panels and all(p.outline[:, 0].max() < 2800.0 for p in panels)
+    # a panel is planar here: no twist, no thermoforming, and its area is what the offsets leave
+    assert max(p.twist_deg for p in panels) < 1e-6
+
+
+def test_a_hole_that_would_cut_its_edge_is_left_out_with_a_finding():
+    from fabkernel.parts.panel import PanelRules, panels_between
+
+    strip = _converging_rails()
+    rules = PanelRules(hole_diameter_mm=22.0, edge_distance_mm=5.0, min_width_mm=100.0)
+    panels, notes = panels_between(("LA", "RA"), strip, (20.0, 20.0), joints_at=np.array([0.5]), rules=rules,
+                                   sheet_size=(1480.0, 2980.0), min_cold_bend_mm=1200.0)
+    outside = [f for f in notes if f.rule == "panel.hole_outside"]
+    assert outside and all(f.location is not None and f.measured < f.limit for f in outside)
+    assert all(len(p.holes) == 0 for p in panels)  # none drilled: each would have cut the edge

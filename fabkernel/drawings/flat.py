@@ -280,9 +280,13 @@ def panel_flat(part) -> FlatPart:
     outline = fit_contour(ring @ m[:2, :2].T + m[:2, 2])
     if outline.area < 0:
         outline = outline.reversed()
+    cuts = []
+    for ring_in in getattr(panel, "cuts", ()):
+        c = fit_contour(np.asarray(ring_in, float) @ m[:2, :2].T + m[:2, 2])
+        cuts.append(c if c.area < 0 else c.reversed())  # inner contours run clockwise
     holes = tuple((float(x), float(y), panel.hole_diameter_mm)
                   for x, y in (np.asarray(panel.holes).reshape(-1, 2) @ m[:2, :2].T + m[:2, 2]))
-    poly = Polygon(outline.sampled(0.5))
+    poly = Polygon(outline.sampled(0.5), [c.sampled(0.5) for c in cuts])
     from shapely import maximum_inscribed_circle
 
     circle = maximum_inscribed_circle(poly, 0.5)
@@ -292,7 +296,7 @@ def panel_flat(part) -> FlatPart:
     bends = tuple((tuple(float(c) for c in m[:2, :2] @ np.asarray(a) + m[:2, 2]),
                    tuple(float(c) for c in m[:2, :2] @ np.asarray(b) + m[:2, 2])) for a, b in panel.bend_lines)
     return FlatPart(part.id, part.id, part.fabrication.get("material", part.material),
-                    float(part.quantities.get("thickness_mm", 0.0)), outline, (), holes, part.id,
+                    float(part.quantities.get("thickness_mm", 0.0)), outline, tuple(cuts), holes, part.id,
                     (float(centre[0]), float(centre[1])), height, 0.0, bends, m)
 
 

@@ -31,6 +31,7 @@ from ..errors import GeometryError
 #: normal is undefined along them)
 MIN_RULING_ANGLE_DEG = 5.0
 _PENALTY = 1e6
+_TIE = 1e-4
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -57,7 +58,10 @@ def _cost(a, ta, b, tb) -> np.ndarray:
     sin_lim = math.sin(math.radians(MIN_RULING_ANGLE_DEG))
     along = (np.linalg.norm(np.cross(ta[:, None, :], du), axis=-1) < sin_lim) | (
         np.linalg.norm(np.cross(tb[None, :, :], du), axis=-1) < sin_lim)
-    return np.where(along | (length < 1e-6), _PENALTY, tw * tw), tw
+    # among equally twisted rulings (a plane stretch), the one squarest to both rails: a tie-break
+    # far below any twist that matters (0.01 deg squared)
+    square = 2.0 - np.linalg.norm(np.cross(ta[:, None, :], du), axis=-1) - np.linalg.norm(np.cross(tb[None, :, :], du), axis=-1)
+    return np.where(along | (length < 1e-6), _PENALTY, tw * tw + _TIE * square), tw
 
 
 def _least_twist_path(cost: np.ndarray) -> np.ndarray:
@@ -117,11 +121,13 @@ class Strip:
         t = self.triangles3()
         return _unit(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]))
 
-    def locate(self, xy) -> tuple[np.ndarray, np.ndarray]:
+    def locate(self, xy, within: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """For points of the development, the triangle each lies in (-1 outside) and its
-        barycentric coordinates."""
+        barycentric coordinates. ``within`` (first, last ruling) keeps to the triangles between
+        those rulings: a long strip's development may lie over itself, a panel's does not."""
         p = np.atleast_2d(np.asarray(xy, float))
-        t = self.triangles2()
+        k0, k1 = within if within is not None else (0, len(self.tri))
+        t = self.triangles2()[k0:k1]
         v0, v1, v2 = t[:, 0], t[:, 1], t[:, 2]
         e1, e2 = v1 - v0, v2 - v0
         det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
@@ -134,19 +140,19 @@ class Strip:
         rows = np.arange(len(p))
         inside = worst[rows, k] >= -1e-7
         bary = np.stack([l0[rows, k], l1[rows, k], l2[rows, k]], axis=1)
-        return np.where(inside, k, -1), bary
+        return np.where(inside, k + k0, -1), bary
 
-    def to_3d(self, xy) -> np.ndarray:
+    def to_3d(self, xy, within: tuple[int, int] | None = None) -> np.ndarray:
         """Points of the development carried onto the strip (the isometry, triangle by
-        triangle). A point outside the development raises GeometryError."""
-        k, bary = self.locate(xy)
+        triangle; ``within`` as for :meth:`locate`). A point outside raises GeometryError."""
+        k, bary = self.locate(xy, within)
         if np.any(k < 0):
             bad = np.atleast_2d(np.asarray(xy, float))[k < 0][0]
             raise GeometryError(f"point ({bad[0]:.1f}, {bad[1]:.1f}) mm lies outside the developed strip")
         return np.einsum("pk,pkd->pd", bary, self.triangles3()[k])
 
-    def normal_at(self, xy) -> np.ndarray:
-        k, _ = self.locate(xy)
+    def normal_at(self, xy, within: tuple[int, int] | None = None) -> np.ndarray:
+        k, _ = self.locate(xy, within)
         return self.normals()[np.maximum(k, 0)]
 
     def ruling_lengths(self) -> tuple[np.ndarray, np.ndarray]:

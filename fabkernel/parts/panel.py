@@ -41,12 +41,17 @@ __all__ = ["PanelRules", "Panel", "panels_between", "panel_solid", "SheetMateria
 class PanelRules:
     """The project's panel figures (``[panels]``; ranges in tables/parameter_ranges.csv)."""
 
+    #: between a sheet's long edge and its tube's outside
     fitting_gap_mm: float = 5.0
+    #: between two panels end to end
     joint_gap_mm: float = 5.0
+    #: fixing holes along both long edges into the fins on the tubes
     hole_diameter_mm: float = 11.0
     hole_pitch_mm: float = 300.0
     edge_distance_mm: float = 30.0
-    min_width_mm: float = 150.0
+    #: a stretch where less is left between the offset edges has no panel (two rows of fixings
+    #: at the edge distance need at least twice it)
+    min_width_mm: float = 80.0
 
 
 @dataclass(frozen=True)
@@ -80,15 +85,34 @@ class Panel:
     bend_radius_mm: float  # tightest bend of the sheet across its rulings
     bend_at: tuple[float, float, float]
     bend_lines: tuple[tuple[tuple[float, float], tuple[float, float]], ...]  # where it folds (BEND_LINE_DEG)
+    #: inner cut-outs (rings of the development), where another tube passes through the sheet
+    cuts: tuple[np.ndarray, ...] = ()
+    #: the sheet's standoff from each tube's outside along its long edges (mm): the fitting gap,
+    #: widened where the folded sheet would come nearer in 3D
+    edge_gaps: tuple[float, float] = (0.0, 0.0)
+    #: the outside radii of the two tubes it is fixed to
+    tube_radii: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def triangles(self) -> tuple[int, int]:
+        """The strip's triangles the panel lies on (first, last + 1)."""
+        return self.rulings[0], self.rulings[1]
+
+    def to_3d(self, xy) -> np.ndarray:
+        """Points of the panel's flat pattern (development frame) carried onto the panel."""
+        return self.strip.to_3d(xy, self.triangles)
+
+    def normal_at(self, xy) -> np.ndarray:
+        return self.strip.normal_at(xy, self.triangles)
 
     def holes3(self) -> np.ndarray:
-        return self.strip.to_3d(self.holes) if len(self.holes) else np.zeros((0, 3))
+        return self.to_3d(self.holes) if len(self.holes) else np.zeros((0, 3))
 
     def area_mm2(self) -> float:
         from shapely.geometry import Polygon
 
         r = self.hole_diameter_mm / 2.0
-        return float(Polygon(self.outline).area) - len(self.holes) * math.pi * r * r
+        return float(Polygon(self.outline, self.cuts).area) - len(self.holes) * math.pi * r * r
 
 
 def sheet_material(material_id: str) -> SheetMaterial:
@@ -176,6 +200,120 @@ def _region(strip: Strip, k0: int, k1: int, ra: float, rb: float, rules: PanelRu
     return region, la, lb
 
 
+def _footprints(strip: Strip, k0: int, k1: int, others, gap: float, half_t: float):
+    """Where other tubes pass through or beside the sheet between rulings k0 and k1: per tube,
+    the part of the development within its radius plus ``gap`` (and half the sheet) of its
+    axis, as (name, polygon, a 3D point of it)."""
+    from shapely.geometry import Point
+    from shapely.ops import unary_union
+
+    t3, t2 = strip.triangles3()[k0:k1], strip.triangles2()[k0:k1]
+    if not len(t3):
+        return []
+    n = strip.normals()[k0:k1]
+    lo, hi = t3.reshape(-1, 3).min(axis=0), t3.reshape(-1, 3).max(axis=0)
+    out = []
+    for name, pts, radius in others:
+        reach = radius + gap + half_t
+        pts = np.asarray(pts, float)
+        near = np.all((pts >= lo - reach) & (pts <= hi + reach), axis=1)
+        if not near.any():
+            continue
+        P = pts[near]
+        v0, e1, e2 = t3[:, 0], t3[:, 1] - t3[:, 0], t3[:, 2] - t3[:, 0]
+        off = np.einsum("ptd,td->pt", P[:, None, :] - v0[None], n)
+        q = P[:, None, :] - off[..., None] * n[None] - v0[None]
+        d11, d12, d22 = np.sum(e1 * e1, 1), np.sum(e1 * e2, 1), np.sum(e2 * e2, 1)
+        q1, q2 = np.einsum("ptd,td->pt", q, e1), np.einsum("ptd,td->pt", q, e2)
+        den = d11 * d22 - d12 * d12
+        l1 = (d22 * q1 - d12 * q2) / den
+        l2 = (d11 * q2 - d12 * q1) / den
+        inside = (l1 >= -0.02) & (l2 >= -0.02) & (l1 + l2 <= 1.02) & (np.abs(off) < reach)
+        discs = []
+        for pi, ti in zip(*np.nonzero(inside)):
+            c2 = t2[ti, 0] + l1[pi, ti] * (t2[ti, 1] - t2[ti, 0]) + l2[pi, ti] * (t2[ti, 2] - t2[ti, 0])
+            discs.append(Point(c2).buffer(float(np.sqrt(reach * reach - off[pi, ti] ** 2)), quad_segs=16))
+        if discs:
+            k = int(np.argmin(np.abs(off[inside])))
+            out.append((name, unary_union(discs), tuple(float(c) for c in P[np.nonzero(inside)[0][k]])))
+    return out
+
+
+def _clearance_short(strip: Strip, poly, radii: tuple[float, float], tubes: tuple[float, float],
+                     within: tuple[int, int], lines, half_t: float = 0.0) -> tuple[float, float]:
+    """How much nearer than ``radii`` the sheet's long edges come to their rails in 3D (0 where
+    not): the sheet folds along its rulings, so distances across it can shrink off the
+    development. An edge is the outline where it runs along its rail's offset (``lines``: the
+    rails in the development)."""
+    import shapely
+
+    from ..curves import dist_to_polyline
+
+    dense = shapely.segmentize(poly, 5.0)  # the folds cross the edge between its corners
+    pts = np.vstack([np.asarray(dense.exterior.coords)] + [np.asarray(r.coords) for r in dense.interiors])
+    k, _ = strip.locate(pts, within)
+    pts = pts[k >= 0]
+    if not len(pts):
+        return 0.0, 0.0
+    p3 = strip.to_3d(pts, within)
+    n3 = strip.normal_at(pts, within)
+    out = []
+    for line, rail, r, tube in ((lines[0], strip.a, radii[0], tubes[0]), (lines[1], strip.b, radii[1], tubes[1])):
+        on_edge = shapely.distance(shapely.points(pts), line) < r + 1.0
+        if not on_edge.any():
+            out.append(0.0)
+            continue
+        mid = dist_to_polyline(p3[on_edge], rail)
+        # the sheet's faces: where it tilts towards its tube, a corner of the cut edge comes
+        # nearer than the mid-surface does; it keeps at least 1 mm off the tube's outside
+        corners = np.minimum(dist_to_polyline(p3[on_edge] + half_t * n3[on_edge], rail),
+                             dist_to_polyline(p3[on_edge] - half_t * n3[on_edge], rail))
+        out.append(max(0.0, r - float(mid.min()), tube + 1.0 - float(corners.min())))
+    return out[0], out[1]
+
+
+def _dense(points: np.ndarray, step: float) -> np.ndarray:
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    t = np.linspace(0.0, s[-1], max(2, int(np.ceil(s[-1] / step)) + 1))
+    return np.stack([np.interp(t, s, points[:, k]) for k in range(3)], axis=1)
+
+
+def _cut(strip: Strip, p0: int, p1: int, radii, rules: PanelRules, others, half_t: float, pid: str):
+    """(region, panel polygon or None, rail lines, findings) of the panel between rulings p0
+    and p1: offset edges, clear of other tubes, nothing narrower than the minimum width, and
+    the offsets widened until the edges keep them in 3D too."""
+    first, last = p0 == 0, p1 == len(strip.path) - 1
+    ra, rb = radii
+    tube_r = (ra - rules.fitting_gap_mm, rb - rules.fitting_gap_mm)
+    notes: list[Finding] = []
+    own = [("rail A", _dense(strip.a, 20.0), tube_r[0]), ("rail B", _dense(strip.b, 20.0), tube_r[1])]
+    for _ in range(4):
+        region, la, lb = _region(strip, p0, p1, ra, rb, rules, first, last)
+        feet = _footprints(strip, p0, p1, others, rules.fitting_gap_mm, half_t)
+        # the pair's own rails count where the strip folds back over them, away from the band
+        # along them that the edge offsets already keep clear
+        for name, foot, at in _footprints(strip, p0, p1, own, rules.fitting_gap_mm, half_t):
+            line, r = (la, ra) if name == "rail A" else (lb, rb)
+            foot = foot.difference(line.buffer(r + half_t + 2.0, quad_segs=16))
+            if not foot.is_empty and foot.area > 1.0:
+                feet.append((f"its own {name}", foot, at))
+        for name, foot, at in feet:
+            if foot.intersects(region):
+                region = region.difference(foot)
+                notes.append(Finding.of("panel.tube_through", measured=None, parts=(pid, name), location=at,
+                                        advice=f"{name} passes through the sheet here: cut clear of it by the fitting gap"))
+        poly = _largest(_opened(region, rules.min_width_mm))
+        if poly is None:
+            return region, None, la, lb, notes, (ra, rb)
+        short_a, short_b = _clearance_short(strip, poly, (ra, rb), tube_r, (p0, p1), (la, lb), half_t)
+        if max(short_a, short_b) <= 0.05:
+            return region, poly, la, lb, notes, (ra, rb)
+        ra, rb = ra + short_a + 0.2 * (short_a > 0), rb + short_b + 0.2 * (short_b > 0)
+        notes = [f for f in notes if f.rule != "panel.tube_through"]
+    return region, poly, la, lb, notes, (ra, rb)
+
+
 def _largest(geom):
     if geom.is_empty:
         return None
@@ -183,6 +321,15 @@ def _largest(geom):
         return geom
     polys = [g for g in getattr(geom, "geoms", []) if g.geom_type == "Polygon"]
     return max(polys, key=lambda g: g.area) if polys else None
+
+
+def _opened(region, width: float):
+    """``region`` less every part of it narrower than ``width`` (a morphological opening with
+    mitred corners, so that the panel keeps its sharp corners)."""
+    if region.is_empty:
+        return region
+    inner = region.buffer(-width / 2.0, join_style="mitre", mitre_limit=20.0)
+    return inner.buffer(width / 2.0, join_style="mitre", mitre_limit=20.0).intersection(region)
 
 
 def _hole_row(region, rail, offset: float, rules: PanelRules) -> list[np.ndarray]:
@@ -231,11 +378,15 @@ def _split_to_fit(strip: Strip, k0: int, k1: int, fits) -> list[tuple[int, int]]
 
 
 def panels_between(pair: tuple[str, str], strip: Strip, radii: tuple[float, float], *, joints_at: np.ndarray,
-                   rules: PanelRules, sheet_size: tuple[float, float], min_cold_bend_mm: float):
+                   rules: PanelRules, sheet_size: tuple[float, float], min_cold_bend_mm: float,
+                   others=(), thickness_mm: float = 0.0):
     """The panels of one pair of rails and the findings their making raised.
 
     ``joints_at`` are arc fractions of rail A where panels meet (every second grid line);
-    ``sheet_size`` the usable (width, length) of a sheet, margin taken off."""
+    ``sheet_size`` the usable (width, length) of a sheet, margin taken off; ``others`` the
+    other tubes and the bars as (part id, axis points about 20 mm apart, radius): where one
+    passes through the sheet, the sheet is cut clear of it by the fitting gap."""
+    half_t = thickness_mm / 2.0
     from shapely.geometry import Point
     from shapely.geometry.polygon import orient
 
@@ -289,17 +440,26 @@ def panels_between(pair: tuple[str, str], strip: Strip, radii: tuple[float, floa
                                                + ", ".join("(" + ", ".join(f"{c:.0f}" for c in p) + ")" for p in at) + " mm"))
             for p0, p1 in pieces:
                 pid = f"{tag}-{len(panels) + 1:02d}"
-                region, la, lb = _region(strip, p0, p1, ra, rb, rules, p0 == 0, p1 == len(strip.path) - 1)
-                poly = _largest(region)
+                region, poly, la, lb, cut_notes, (fa, fb) = _cut(strip, p0, p1, (ra, rb), rules, others, half_t, pid)
+                notes.extend(cut_notes)
+                if poly is not None and region.area - poly.area > 0.01 * region.area:
+                    thin = region.difference(poly.buffer(1.0))
+                    at = np.asarray(thin.representative_point().coords[0])
+                    notes.append(Finding.of("panel.rails_close", measured=2.0 * thin.area / max(thin.length, 1e-9),  # its mean width
+                                            limit=rules.min_width_mm, parts=(pid,),
+                                            location=tuple(strip.to_3d(at, (p0, p1))[0]) if strip.locate(at, (p0, p1))[0][0] >= 0 else None,
+                                            advice=f"the sheet narrows below [panels] min_width_mm here: "
+                                                   f"{(region.area - poly.area) / 1e6:.3f} m2 left off the panel"))
                 if poly is None or poly.area < rules.min_width_mm ** 2:
                     i, j = strip.path[(p0 + p1) // 2]
                     notes.append(Finding.of("panel.rails_close", measured=0.0 if poly is None else poly.area ** 0.5,
                                             limit=rules.min_width_mm, parts=(pid,), location=tuple(0.5 * (strip.a[i] + strip.b[j])),
                                             advice="nothing of the sheet is left between the offset edges and joints here: no panel"))
                     continue
-                poly = orient(poly.simplify(0.01), 1.0)
-                if len(poly.interiors):
-                    poly = orient(type(poly)(poly.exterior), 1.0)
+                poly = _largest(poly.simplify(0.01).buffer(0))
+                if poly is None:
+                    continue
+                poly = orient(poly, 1.0)
                 holes = []
                 for rail, off in ((la, ra), (lb, rb)):
                     for h in _hole_row(poly, rail, off, rules):
@@ -307,7 +467,7 @@ def panels_between(pair: tuple[str, str], strip: Strip, radii: tuple[float, floa
                         if not inside:
                             notes.append(Finding.of("panel.hole_outside", measured=float(poly.exterior.distance(Point(h))),
                                                     limit=rules.hole_diameter_mm / 2.0 + 1.0, parts=(pid,),
-                                                    location=tuple(strip.to_3d(h)[0]) if strip.locate(h)[0][0] >= 0 else None,
+                                                    location=tuple(strip.to_3d(h, (p0, p1))[0]) if strip.locate(h, (p0, p1))[0][0] >= 0 else None,
                                                     advice="a fixing hole would cut the edge: left out"))
                             continue
                         holes.append(h)
@@ -328,9 +488,14 @@ def panels_between(pair: tuple[str, str], strip: Strip, radii: tuple[float, floa
                                     rules.hole_diameter_mm, (p0, p1), float(sel.max()),
                                     tuple(float(c) for c in 0.5 * (strip.a[i] + strip.b[j])),
                                     (float(gk.min()), float(gk.max())) if len(gk) else (0.0, 0.0),
-                                    bend_r, bend_at, tuple(lines)))
+                                    bend_r, bend_at, tuple(lines),
+                                    tuple(np.asarray(r.coords)[:-1] for r in poly.interiors),
+                                    (fa - radii[0], fb - radii[1]), tuple(radii)))
     return panels, notes
 
+
+#: a ruling twisting less than this is taken as torsal
+TORSAL_DEG = 0.1
 
 #: bend lines are engraved where the sheet folds by more than this across a ruling, at most
 #: one per this much of its length (a fan of rulings around a bend is one bend zone)
@@ -357,6 +522,17 @@ def panel_findings(panel: Panel, material: SheetMaterial) -> list[Finding]:
     """Twist and bend of one panel against the sheet: above 1 deg of twist or bent tighter than
     the material's cold-bend radius it is thermoformed; above 5 deg it cannot be made."""
     out = []
+    k0, k1 = panel.rulings
+    share = float(np.mean(panel.strip.twist[k0:k1 + 1] > TORSAL_DEG)) * 100.0
+    if share > 0:
+        out.append(Finding.of("panel.planar_triangles", measured=share, parts=(panel.id,), location=panel.twist_at,
+                              advice=f"no torsal ruling on {share:.0f} % of its rulings: the sheet folds along them "
+                                     f"as plane triangles (twist up to {panel.twist_deg:.1f} deg)"))
+    gap = max(panel.edge_gaps)
+    if gap >= tables.rule_limit("panel.edge_gap"):
+        out.append(Finding.of("panel.edge_gap", measured=gap, parts=(panel.id,), location=panel.twist_at,
+                              advice="the sheet folds so much beside its tube that its edge had to stand off this far "
+                                     "to clear it: close the gap with a wider fin or a rubber edge profile"))
     fail_at = tables.rule_limit("panel.twist")
     if panel.twist_deg > fail_at:
         out.append(Finding.of("panel.twist", measured=panel.twist_deg, parts=(panel.id,), location=panel.twist_at,
@@ -386,7 +562,7 @@ def _mesh(panel: Panel, holes: bool):
     r = panel.hole_diameter_mm / 2.0
     ring = np.linspace(0.0, 2.0 * math.pi, HOLE_SIDES, endpoint=False)
     circle = np.stack([np.cos(ring), np.sin(ring)], axis=1) * r
-    poly = Polygon(panel.outline, holes=[c + circle for c in panel.holes] if holes else None)
+    poly = Polygon(panel.outline, holes=list(panel.cuts) + ([c + circle for c in panel.holes] if holes else []))
     tri2 = strip.triangles2()
     normals = strip.normals()
     keys: dict[tuple[float, float], int] = {}
@@ -409,26 +585,37 @@ def _mesh(panel: Panel, holes: bool):
         piece = Polygon(tri2[t]).intersection(poly)
         if piece.is_empty or piece.area < 1e-6:
             continue
-        for tri in shapely.constrained_delaunay_triangles(piece).geoms:
+        polys = [g for g in getattr(piece, "geoms", [piece]) if g.geom_type == "Polygon" and g.area > 1e-9]
+        for tri in (tr for g in polys for tr in shapely.constrained_delaunay_triangles(g).geoms):
             c = np.asarray(tri.exterior.coords)[:3]
             if abs(Polygon(c).area) < 1e-8:
                 continue
             ids = [vid(p, t) for p in c]
+            if len(set(ids)) < 3:  # two corners merged: a sliver of no area
+                continue
             e1, e2 = c[1] - c[0], c[2] - c[0]
             if e1[0] * e2[1] - e1[1] * e2[0] > 0:  # the strip's triangles run clockwise
                 ids = [ids[0], ids[2], ids[1]]
             tris.append(ids)
     v2a = np.asarray(v2)
     # a vertex on a ruling takes the normal halfway between the triangles on both sides
-    idx, _ = strip.locate(v2a)
-    v3 = strip.to_3d(v2a)
+    idx, _ = strip.locate(v2a, panel.triangles)
+    v3 = strip.to_3d(v2a, panel.triangles)
     for n_i, o in enumerate(owner):  # neighbours that share the vertex without owning a piece of it
         t = int(idx[n_i])
         if t >= 0:
             o.add(t)
-    nv = np.array([normals[sorted(o)].mean(axis=0) for o in owner])
-    cos_half = np.linalg.norm(nv, axis=1)
-    nv = nv / np.maximum(cos_half, 1e-9)[:, None] / np.maximum(cos_half, 1e-9)[:, None]
+    # each face of the sheet stands off every plane of the strip around a vertex by half the
+    # thickness: the offset x with n . x = 1 for each such plane (the mitre where two meet, the
+    # least-squares fit where a fan meets), so the solid's volume is its area times the thickness
+    nv = np.empty((len(owner), 3))
+    for n_i, o in enumerate(owner):
+        N = np.unique(np.round(normals[sorted(o)], 12), axis=0)
+        if len(N) == 1:
+            nv[n_i] = N[0]
+        else:
+            x = np.linalg.lstsq(N, np.ones(len(N)), rcond=1e-6)[0]
+            nv[n_i] = x if np.linalg.norm(x) < 3.0 else N.mean(axis=0) / np.linalg.norm(N.mean(axis=0))
     return v2a, v3, nv, np.asarray(tris, int)
 
 
@@ -500,7 +687,7 @@ def _drilled(shape, panel: Panel, thickness: float):
 
     comp, builder = TopoDS_Compound(), BRep_Builder()
     builder.MakeCompound(comp)
-    for c, n in zip(panel.holes3(), panel.strip.normal_at(panel.holes)):
+    for c, n in zip(panel.holes3(), panel.normal_at(panel.holes)):
         axis = gp_Ax2(gp_Pnt(*map(float, c - 2.0 * thickness * n)), gp_Dir(*map(float, n)))
         builder.Add(comp, BRepPrimAPI_MakeCylinder(axis, panel.hole_diameter_mm / 2.0, 4.0 * thickness).Shape())
     args, tools = TopTools_ListOfShape(), TopTools_ListOfShape()
@@ -513,16 +700,47 @@ def _drilled(shape, panel: Panel, thickness: float):
     return cut.Shape() if cut.IsDone() and _valid(cut.Shape()) else None
 
 
+def tube_clearance(panel: Panel, thickness: float) -> tuple[float, tuple[float, float, float]]:
+    """The least clearance (mm) between the sheet and the outside of its own two tubes, and
+    where: the cut edge every 5 mm and every corner of the triangles, at both faces of the
+    sheet, against the rails' axes. Negative where the sheet runs into a tube (a strip that
+    folds back over its rail)."""
+    import shapely
+    from shapely.geometry import Polygon
+
+    from ..curves import dist_to_polyline
+
+    dense = shapely.segmentize(Polygon(panel.outline, panel.cuts), 5.0)
+    ring = np.vstack([np.asarray(dense.exterior.coords)] + [np.asarray(r.coords) for r in dense.interiors])
+    v2, _, _, _ = _mesh(panel, False)
+    pts = np.vstack([ring, v2])
+    k, _ = panel.strip.locate(pts, panel.triangles)
+    pts = pts[k >= 0]
+    p3, n3 = panel.to_3d(pts), panel.normal_at(pts)
+    best, at = math.inf, (0.0, 0.0, 0.0)
+    for rail, r in ((panel.strip.a, panel.tube_radii[0]), (panel.strip.b, panel.tube_radii[1])):
+        axis = _dense(rail, 5.0)
+        for q in (p3 + thickness / 2.0 * n3, p3 - thickness / 2.0 * n3):
+            d = dist_to_polyline(q, axis) - r
+            i = int(np.argmin(d))
+            if d[i] < best:
+                best, at = float(d[i]), tuple(float(c) for c in q[i])
+    return best, at
+
+
 def panel_solid(panel: Panel, thickness: float):
     """The panel as a build123d Solid of ``thickness`` centred on its strip, drilled: plane
     faces (the strip is a chain of plane triangles) and a cylinder per hole. Where OCC cannot
     drill the faceted sheet validly, the holes are cut in the development instead, as
     polygons of :data:`HOLE_SIDES` sides, before the sheet is carried onto the strip."""
     sheet = _sewn(panel, thickness, holes=False)
-    if not len(panel.holes):
+    if not len(panel.holes) and _valid(sheet):
         return _one_solid(sheet, panel.id)
     drilled = _drilled(sheet, panel, thickness)
-    return _one_solid(drilled if drilled is not None else _sewn(panel, thickness, holes=True), panel.id)
+    shape = drilled if drilled is not None else _sewn(panel, thickness, holes=True)
+    if not _valid(shape):
+        raise GeometryError(f"panel {panel.id}: its sheet is not a valid solid (the strip folds too sharply here)")
+    return _one_solid(shape, panel.id)
 
 
 def _valid(shape) -> bool:
