@@ -74,3 +74,26 @@ def hdm(hdm_path):
     from fabkernel.motion import load
 
     return load(hdm_path)
+
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "climber.toml"
+
+
+@pytest.fixture(scope="session")
+def example_cache():
+    """The stage cache of the example's build, shared by the modules that rebuild from it."""
+    from fabkernel.designs import BuildCache
+
+    return BuildCache()
+
+
+@pytest.fixture(scope="session")
+def example_built(tmp_path_factory, example_cache, workers):
+    """The example built once for the session, with every output written: (build, out, files)."""
+    from fabkernel.designs import run
+    from fabkernel.export import write_outputs
+    from fabkernel.project import load_project
+
+    out = tmp_path_factory.mktemp("climber") / "out"
+    build = run(load_project(EXAMPLE), cache=example_cache, workers=workers)
+    return build, out, write_outputs(build, out)

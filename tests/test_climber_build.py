@@ -14,7 +14,7 @@ from fabkernel.cli import main
 from fabkernel.errors import FabError
 from fabkernel.export import read_step
 from fabkernel.model import precise_volume
-from fabkernel.project import load_project, project_from_dict
+from fabkernel.project import project_from_dict
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "climber.toml"
 
@@ -22,22 +22,13 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def stage_cache():
-    from fabkernel.designs import BuildCache
-
-    return BuildCache()
+def stage_cache(example_cache):
+    return example_cache
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory, stage_cache, workers):
-    from fabkernel.designs import run
-    from fabkernel.export import write_outputs
-
-    out = tmp_path_factory.mktemp("climber") / "out"
-    project = load_project(EXAMPLE)
-    build = run(project, cache=stage_cache, workers=workers)
-    files = write_outputs(build, out)
-    return build, out, files
+def built(example_built):
+    return example_built
 
 
 def test_all_outputs_written(built):
@@ -355,7 +346,8 @@ def test_the_example_builds_the_parts_it_built_before(built):
 def test_every_joint_is_a_contact_in_the_step_file(built):
     """The Model's joints, measured on the solids read back from the STEP file: welded parts
     touch (OCC's distance between them under 0.05 mm), a post slides in its sleeve with the
-    sliding clearance of the footing table (0.9-6 mm), plates stand on the base of the surfacing."""
+    sliding clearance of the footing table (0.9-6 mm), plates stand on the base of the surfacing,
+    a panel stands off its tube by no more than the fitting gap (its fins bridge it)."""
     from OCP.BRepExtrema import BRepExtrema_DistShapeShape
 
     from fabkernel.model import GROUND
@@ -365,7 +357,8 @@ def test_every_joint_is_a_contact_in_the_step_file(built):
 
     solids = {name: Solid(s.wrapped) for name, s in read_step(out / "model.step") if type(s).__name__ == "Solid"}
     joints = build.model.joints
-    assert {j.kind for j in joints} == {"weld", "slide", "bears"}
+    assert {j.kind for j in joints} == {"weld", "slide", "bears", "bolt"}
+    gap = build.project.section("panels").fitting_gap_mm
     bars = {p.id for p in build.model.family("grid_bar") + build.model.family("vertical_bar")}
     assert {j.a for j in joints if j.a in bars} == bars  # every bar made is welded at both ends
     spliced = {f.parts[0] for f in build.findings_of("bar.on_splice")}
@@ -383,6 +376,10 @@ def test_every_joint_is_a_contact_in_the_step_file(built):
             assert dist.Value() <= sleeve.quantities["play_mm"] / 2 + 0.01, (j, dist.Value())
         elif j.kind == "weld":
             assert dist.Value() < 0.05, (j, dist.Value())
+        elif j.kind == "bolt":  # a panel on the fins of its tube: clear of it, within its edge's standoff
+            standoff = max(build.model.part(j.a).fabrication["panel"].edge_gaps)
+            assert standoff >= gap - 1e-9
+            assert 1.0 <= dist.Value() <= standoff + 1.0, (j, dist.Value(), standoff)
         else:
             assert 0.9 / 2 - 1e-6 <= dist.Value() <= 6.0, (j, dist.Value())
 

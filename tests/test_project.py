@@ -46,6 +46,10 @@ def test_every_range_names_its_source():
          r"stop_s = 1 must be after start_s = 3"),
         (_base(path={"points": [[0, 0], [1, 1]], "mode": "spin"}), r"mode = 'spin' must be one of translate, orient"),
         (_base(extras={}), r"unknown section"),
+        (_base(panels={"fitting_gap_mm": 12}), r"fitting_gap_mm = 12 is outside 2-8 mm \(EN 1176-1 finger entrapment"),
+        (_base(panels={"material": "plywood"}), r"material = 'plywood' must be one of hdpe_recycled_12"),
+        (_base(panels={"hole_diameter_mm": 20, "edge_distance_mm": 30}), r"edge_distance_mm = 30 must be at least twice"),
+        (_base(sheets={"rotation_step_deg": 7}), r"rotation_step_deg = 7 must divide 360"),
     ],
 )
 def test_wrong_values_are_named(data, match):

@@ -54,11 +54,8 @@ def _build(project, out: Path, workers):
 
 
 @pytest.fixture(scope="module")
-def example(tmp_path_factory, workers):
-    from fabkernel.project import load_project
-
-    out = tmp_path_factory.mktemp("example")
-    build = _build(load_project(ROOT / "examples" / "climber.toml"), out, workers)
+def example(example_built):
+    build, out, _ = example_built
     return build, _shared(out / "model.step")
 
 

@@ -6,7 +6,8 @@ Stages (each reuses its cached result while its own inputs are unchanged):
 2. curves   one design curve per design marker (tolerance + minimum radius)
 3. parts    edge tubes bent on line-arc centrelines with the die's CLR, caps on every open
             end, climbing grids of drilled bars with ropes, loosely spaced supports, telescopic
-            footings under the lowest points, the protective surface with its layers.
+            footings under the lowest points, the protective surface with its layers, the
+            climbing panels between the symmetric tubes (:mod:`fabkernel.designs.panels`).
 
 This module composes; the rules live below it: sections from the ratio table
 (:mod:`fabkernel.parts.sizing`), bars and their passage (:mod:`fabkernel.details.bars`), footing
@@ -35,6 +36,7 @@ from ..parts.tube_index import TubeIndex
 from . import Build, Design
 from .spec import Project
 from .tubes import CrossingsSpec, tube_stage
+from . import panels as panel_stage
 from .stages import BuildCache, Progress, curve_key, curve_stage, motion_key, motion_stage
 
 #: rails of the two climbing grids and the two sides with supports only (thesis 4.2.2)
@@ -86,7 +88,7 @@ def _validate(project: Project) -> list[str]:
     if s.stock_length_mm not in stock:
         problems.append(f"[structure] stock_length_mm = {s.stock_length_mm:g} must be one of the stock lengths "
                         f"{', '.join(f'{x:g}' for x in stock)} mm (tables/stock_lengths.csv)")
-    return problems
+    return problems + panel_stage.validate(project.section("panels"), project.section("sheets"))
 
 
 def _edge_section(sizes: Sizes, curve_name: str) -> tables.CHS:
@@ -209,6 +211,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     # the bars (most of the kernel work after the tubes) are cut on the workers while this
     # process checks the clearances and makes the footings and the surface
     pending = workers.map_async(make_bar, jobs, context=index)
+    pending_panels = None
     try:
         overlaps = progress.stage("check: clearance between edge tubes", lambda: tube_overlaps(index.axes, index.radii, nodes=steel.nodes))
         depth = surf.ewf_mm + surf.geotextile_mm + surf.gravel_mm
@@ -222,11 +225,19 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
         footings, fdesign, footing_joints = progress.stage(
             "parts: footings along the path", lambda: place_footings(index, stations, sizes.edge_lower, -depth, cache.store,
                                                                    sleeve_top_z=sleeve_top))
+        plan = progress.stage("parts: panels developed between the symmetric tubes", lambda: panel_stage.plan_panels(
+            centrelines, grid_m=st.grid_m, spec=project.section("panels"), sheets=project.section("sheets"), cache=cache,
+            bars=[(j.bar.id, j.bar.p0, j.bar.p1, j.section.radius) for j in jobs], footings=footings))
+        pending_panels = workers.map_async(panel_stage.solid_job, plan.jobs())
         early = tubes + caps + [surface] + footings
         progress.stage("check: every solid valid (all but the bars)", lambda: check_parts_valid(early))
         made = progress.stage("parts: bars, saddle-cut and drilled (waiting for the workers)", pending.result)
+        panels, panel_joints = panel_stage.panel_parts(plan, progress.stage("parts: panels (waiting for the workers)",
+                                                                            pending_panels.result), edges.piece_id)
     except BaseException:
-        pending.cancel()  # a failed build does not keep the workers busy
+        for p in (pending, pending_panels):  # a failed build does not keep the workers busy
+            if p is not None:
+                p.cancel()
         raise
     # a bar folded onto its neighbour or standing in a footing's ring is left out with a finding
     bars, crowd = progress.stage("check: bars clear of each other and of the footings",
@@ -244,8 +255,8 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     # what was planned on whole tubes lands on the piece at its place
     joints, planned = edges.rename(bar_joints + footing_joints, [f for r in made for f in r.findings] + crowd + overlaps)
     joints, on_splices = progress.stage("joints: bars that land on a splice", lambda: edges.at_splices(joints, bars))
-    joints += edges.joints
-    model = Model(project.name, tuple(tubes + caps + bars + ropes + footings + [surface]), {
+    joints += edges.joints + panel_joints
+    model = Model(project.name, tuple(tubes + caps + bars + ropes + panels + footings + [surface]), {
         "design": "climber",
         "recordings": ", ".join(motion.recordings),
         "mode": project.path_spec.mode,
@@ -262,8 +273,9 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
         "crossings_separated": len(steel.resolution.separated),
         "crossings_joined": len(steel.resolution.nodes),
         "crossings_unresolved": len(steel.resolution.unresolved),
+        "panels": len(panels),
     }, joints)
-    return Build(project, model, tuple(lifted) + tuple(steel.findings) + tuple(edges.findings) + tuple(sizes.findings) + tuple(planned) + tuple(on_splices) + tuple(rope_notes),
+    return Build(project, model, tuple(lifted) + tuple(steel.findings) + tuple(edges.findings) + tuple(sizes.findings) + tuple(planned) + tuple(on_splices) + tuple(rope_notes) + tuple(plan.findings),
                  dict(progress.times),
                  {"curves": curves, "centrelines": centrelines, "pieces": edges.pieces, "motion": motion, "sizes": sizes, "footing_designs": fdesign,
                   "ground_path": ground.samples(), "surfacing_base_z": -depth,
@@ -274,8 +286,9 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
 
 DESIGN = Design(
     "climber", build,
-    sections={"structure": StructureSpec, "crossings": CrossingsSpec, "footings": FootingsSpec, "surface": SurfaceSpec},
-    writers=("step", "bom", "bender", "preview", "plan"),
+    sections={"structure": StructureSpec, "crossings": CrossingsSpec, "footings": FootingsSpec, "surface": SurfaceSpec,
+              "panels": panel_stage.PanelsSpec, "sheets": panel_stage.SheetsSpec},
+    writers=("step", "bom", "bender", "preview", "plan", "dxf"),
     checks=(load_path, stock_lengths, ground_clearance),
     validate=_validate,
     summary="the playscape climber of thesis 4.2: bent edge tubes, climbing grids, footings, surfacing",
