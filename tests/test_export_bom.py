@@ -186,5 +186,5 @@ def test_writers_of_a_build(model, tmp_path):
     with pytest.raises(InputError, match="never checked"):
         write_outputs(unchecked, tmp_path / "out2")
     assert not (tmp_path / "out2").exists()
-    with pytest.raises(InputError, match="no writer 'dxf'"):
-        write_outputs(build, tmp_path / "out3", writers=("dxf",))
+    with pytest.raises(InputError, match="no writer 'ifc'"):
+        write_outputs(build, tmp_path / "out3", writers=("ifc",))

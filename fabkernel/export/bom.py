@@ -155,8 +155,9 @@ def bom_totals(model: Model) -> tuple[list[dict], dict]:
     return per_family, _totals(parts, "ALL")
 
 
-def bom_json(model: Model, findings: Iterable[Finding] = ()) -> dict:
-    """The BOM as one JSON-ready dict; ``findings`` are listed as objects, grouped by rule."""
+def bom_json(model: Model, findings: Iterable[Finding] = (), sheets: dict | None = None) -> dict:
+    """The BOM as one JSON-ready dict; ``findings`` are listed as objects, grouped by rule;
+    ``sheets`` (:func:`fabkernel.drawings.sheets.sheet_summary`) the cut sheets, if any."""
     rows = bom_rows(model)
     families, total = bom_totals(model)
     listed = [f.as_dict() for group in by_rule(findings).values() for f in group]
@@ -171,11 +172,12 @@ def bom_json(model: Model, findings: Iterable[Finding] = ()) -> dict:
         "totals": total,
         "findings": listed,
         "finding_counts": {s.value: sum(1 for f in listed if f["severity"] == s.value) for s in Severity},
+        **({"sheets": sheets} if sheets else {}),
     }
 
 
-def write_bom_json(model: Model, path: str | os.PathLike, findings: Iterable[Finding] = ()) -> Path:
-    text = json.dumps(bom_json(model, findings), indent=2, ensure_ascii=False, allow_nan=False)
+def write_bom_json(model: Model, path: str | os.PathLike, findings: Iterable[Finding] = (), sheets: dict | None = None) -> Path:
+    text = json.dumps(bom_json(model, findings, sheets), indent=2, ensure_ascii=False, allow_nan=False)
     return write_text_atomic(path, text + "\n")
 
 
@@ -198,3 +200,12 @@ def write_bom_totals_csv(model: Model, path: str | os.PathLike) -> Path:
     """Per-family totals, one line per family and a last ``ALL`` line."""
     families, total = bom_totals(model)
     return write_text_atomic(path, _csv_text(TOTAL_COLUMNS, families + [total]), newline="")
+
+
+SHEET_COLUMNS = ("sheet", "material", "parts", "parts_area_m2", "utilisation", "cut_length_mm", "pierces")
+
+
+def write_sheets_csv(sheets: dict, path: str | os.PathLike) -> Path:
+    """One line per cut sheet: what a laser shop quotes by."""
+    rows = [{**r, "parts": " ".join(r["parts"])} for r in sheets["sheets"]]
+    return write_text_atomic(path, _csv_text(SHEET_COLUMNS, rows), newline="")

@@ -2,7 +2,7 @@
 
 A design declares which writers apply to it (``Design.writers``); :func:`write_outputs` runs
 them into one output folder that replaces the old one only when every writer succeeded. The
-DXF and IFC writers to come are rows of :data:`WRITERS` like these.
+IFC writer to come is a row of :data:`WRITERS` like these.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Callable, Iterable, Mapping
 from ..errors import InputError
 from .atomic import atomic_dir
 from .bender import write_bender_tables
-from .bom import write_bom_csv, write_bom_json, write_bom_totals_csv
+from .bom import write_bom_csv, write_bom_json, write_bom_totals_csv, write_sheets_csv
 from .preview import render_preview
 from .step import write_step
 
@@ -40,11 +40,24 @@ def _step(build, folder: Path, options) -> dict[str, Path]:
 
 
 def _bom(build, folder: Path, options) -> dict[str, Path]:
-    return {
+    from ..drawings.sheets import sheet_layout, sheet_summary
+
+    layouts = sheet_layout(build, options.get("progress"))
+    sheets = sheet_summary(layouts) if layouts else None
+    out = {
         "bom_csv": write_bom_csv(build.model, folder / "bom.csv"),
         "bom_totals_csv": write_bom_totals_csv(build.model, folder / "bom_totals.csv"),
-        "bom_json": write_bom_json(build.model, folder / "bom.json", build.findings),
+        "bom_json": write_bom_json(build.model, folder / "bom.json", build.findings, sheets),
     }
+    if sheets:
+        out["sheets_csv"] = write_sheets_csv(sheets, folder / "sheets.csv")
+    return out
+
+
+def _dxf(build, folder: Path, options) -> dict[str, Path]:
+    from ..drawings.sheets import write_cut_sheets
+
+    return write_cut_sheets(build, folder / "dxf", options.get("progress"))
 
 
 def _bender(build, folder: Path, options) -> dict[str, Path]:
@@ -76,6 +89,7 @@ WRITERS: dict[str, Writer] = {w.name: w for w in (
     Writer("bender", "bender/: one LRA bend table per bent tube and a summary", _bender),
     Writer("preview", "preview.png: a rendered view of the model", _preview),
     Writer("plan", "plan.png and elevation.png: path, steel, footings and the findings marked", _plans),
+    Writer("dxf", "dxf/: nested cut sheets (sheet-NN.dxf, .png) and one flat pattern per part (parts/<id>.dxf)", _dxf),
 )}
 
 
