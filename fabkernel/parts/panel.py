@@ -461,7 +461,7 @@ def panels_between(pair: tuple[str, str], strip: Strip, radii: tuple[float, floa
                     continue
                 poly = orient(poly, 1.0)
                 holes = []
-                for rail, off in ((la, ra), (lb, rb)):
+                for rail, off in ((la, fa), (lb, fb)):  # the edges as cut, widened where they had to be
                     for h in _hole_row(poly, rail, off, rules):
                         inside = poly.buffer(-rules.hole_diameter_mm / 2.0 - 1.0).contains(Point(h))
                         if not inside:
