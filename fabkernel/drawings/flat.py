@@ -243,7 +243,8 @@ class FlatPart:
         return Polygon(self.outline.sampled(chord_tol), [c.sampled(chord_tol) for c in self.cuts])
 
     def size(self) -> tuple[float, float]:
-        lo, hi = self.outline.sampled(0.5).min(axis=0), self.outline.sampled(0.5).max(axis=0)
+        pts = self.outline.sampled(0.5)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
         return float(hi[0] - lo[0]), float(hi[1] - lo[1])
 
     def placed(self, m: np.ndarray) -> "FlatPart":

@@ -165,7 +165,7 @@ class Strip:
         both sides, the distance between their centroids in the development (mm), and the
         ruling's midpoint (3D)."""
         n = self.normals()
-        t2, t3 = self.triangles2(), self.triangles3()
+        t2 = self.triangles2()
         c2 = t2.mean(axis=1)
         i, j = self.path[1:-1, 0], self.path[1:-1, 1]
         d = _unit(self.b[j] - self.a[i])
@@ -173,7 +173,6 @@ class Strip:
         ang = np.degrees(np.arctan2(np.sum(cross * d, axis=1), np.sum(n[:-1] * n[1:], axis=1)))
         w = np.linalg.norm(c2[1:] - c2[:-1], axis=1)
         mid = 0.5 * (self.a[i] + self.b[j])
-        del t3
         return ang, w, mid
 
     def gaussian_curvature(self, spacing_mm: float = 150.0, rulings: tuple[int, int] | None = None) -> np.ndarray:
