@@ -5,7 +5,10 @@ shapely (fabkernel.drawings.nest.verify) before it is counted.
 
 Targets: never more sheets than the baseline, at least 1.15 x its utilisation.
 
-Run: python benchmarks/bench_nesting.py [--time S]   (spyrrow: pip install -e '.[bench]')
+The chosen nester runs with the example's [sheets] (its search counted in iterations, so the
+sheet count is the same on any machine); spyrrow gets 20 s for each strip.
+
+Run: python benchmarks/bench_nesting.py [--iterations N]   (spyrrow: pip install -e '.[bench]')
 """
 
 from __future__ import annotations
@@ -28,15 +31,15 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "climber.toml"
 def main() -> None:
     project = load_project(EXAMPLE)
     rules = sheet_rules(project)
-    if "--time" in sys.argv:
-        rules = dataclasses.replace(rules, time_limit_s=float(sys.argv[sys.argv.index("--time") + 1]))
+    if "--iterations" in sys.argv:
+        rules = dataclasses.replace(rules, search_iterations=int(sys.argv[sys.argv.index("--iterations") + 1]))
     with Workers() as workers:
         build = run(project, workers=workers)
     parts = flat_parts(build.model)
     area = sum(p.outline.area for p in parts) / 1e6
     print(f"{len(parts)} flat parts, {area:.3f} m2, on {rules.length_mm:g} x {rules.width_mm:g} mm sheets, "
           f"margin {rules.margin_mm:g}, spacing {rules.spacing_mm:g}, turns of {rules.rotation_step_deg:g} deg, "
-          f"search {rules.time_limit_s:g} s")
+          f"search {rules.search_iterations} iterations a sheet")
     rows = []
     for name, fn in (("rectpack (baseline)", rectpack_layout), ("u-nesting alns (chosen)", unesting_layout),
                      ("spyrrow, sheet by sheet", spyrrow_layout)):

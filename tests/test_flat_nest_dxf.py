@@ -84,7 +84,7 @@ def test_nested_parts_keep_their_spacing_and_margin():
     from shapely.geometry import Polygon, box
 
     parts = [_part(f"p{k:02d}", 600.0 + 150 * (k % 4), 250.0 + 40 * (k % 3)) for k in range(12)]
-    rules = SheetRules(time_limit_s=2)
+    rules = SheetRules(search_iterations=10)
     layout = nest(parts, rules)
     assert verify(layout) == []
     assert sorted(p.part_id for p in layout.placements) == sorted(p.id for p in parts)
@@ -115,12 +115,14 @@ def test_the_check_catches_a_layout_that_cannot_be_cut():
 
 def test_a_part_larger_than_the_sheet_is_a_fab_error_with_its_name_and_size():
     with pytest.raises(GeometryError, match=r"part huge \(3200 x 400 mm\) fits no 3000 x 1500 mm sheet"):
-        nest([_part("ok", 500, 200), _part("huge", 3200, 400)], SheetRules(time_limit_s=1))
+        nest([_part("ok", 500, 200), _part("huge", 3200, 400)], SheetRules(search_iterations=5))
 
 
 def test_a_sheet_smaller_than_its_margin_is_refused():
+    rules = SheetRules(width_mm=150, length_mm=3000, margin_mm=80)
+    assert rules.problems() == ["margin_mm = 80 leaves nothing of a 3000 x 150 mm sheet"]
     with pytest.raises(InputError, match="margin"):
-        SheetRules(width_mm=150, length_mm=3000, margin_mm=80)
+        nest([_part("ok", 50, 20)], rules)
 
 
 def test_a_sheet_file_keeps_every_part_inside_its_border(tmp_path):
@@ -128,7 +130,7 @@ def test_a_sheet_file_keeps_every_part_inside_its_border(tmp_path):
     from ezdxf.bbox import extents
 
     parts = [_part(f"q{k}", 700.0, 300.0, holes=[(100.0, 100.0, 11.0)]) for k in range(5)]
-    layout = nest(parts, SheetRules(time_limit_s=2))
+    layout = nest(parts, SheetRules(search_iterations=10))
     for k, placed in enumerate(layout.sheets()):
         path = write_dxf(sheet_document(placed, (3000.0, 1500.0)), tmp_path / f"s{k}.dxf")
         doc, auditor = recover.readfile(path)

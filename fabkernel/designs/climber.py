@@ -30,6 +30,7 @@ from ..checks import ground_clearance, load_path, stock_lengths, tube_overlaps
 from ..model import Model, Part, check_parts_valid, joined
 from ..parallel import Workers
 from ..parts.footing_layout import ground_groups, place_footings
+from ..parts.sheet import SheetRules
 from ..parts.sizing import Sizes, sizes_for
 from ..parts.surface import SurfaceLayer, default_layers, protective_surface
 from ..parts.tube_index import TubeIndex
@@ -287,7 +288,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
 DESIGN = Design(
     "climber", build,
     sections={"structure": StructureSpec, "crossings": CrossingsSpec, "footings": FootingsSpec, "surface": SurfaceSpec,
-              "panels": panel_stage.PanelsSpec, "sheets": panel_stage.SheetsSpec},
+              "panels": panel_stage.PanelsSpec, "sheets": SheetRules},
     writers=("step", "bom", "bender", "preview", "plan", "dxf"),
     checks=(load_path, stock_lengths, ground_clearance),
     validate=_validate,

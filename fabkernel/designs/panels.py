@@ -20,10 +20,11 @@ from ..curves import dist_to_polyline, rail_stations
 from ..findings import Finding
 from ..forms.developable import developable_strip
 from ..model import Joint, Part
+from ..parts.sheet import SheetRules
 from ..parts.panel import PanelRules, panel_findings, panel_solid, panels_between, sheet_material, tube_clearance
 from .stages import BuildCache
 
-__all__ = ["PanelsSpec", "SheetsSpec", "PanelPlan", "plan_panels", "panel_parts", "solid_job", "validate", "PAIRS"]
+__all__ = ["PanelsSpec", "PanelPlan", "plan_panels", "panel_parts", "solid_job", "validate", "PAIRS"]
 
 #: the symmetric limbs the thesis joins with surfaces: heels, knees, pelvis, shoulders and two
 #: points on the forehead (thesis 4.2.2)
@@ -39,22 +40,7 @@ class PanelsSpec(PanelRules):
     material: str = "hdpe_recycled_12"
 
 
-@dataclass(frozen=True)
-class SheetsSpec:
-    #: the laser cutter's sheet (thesis 4.2.4: 1.5 m x 3 m)
-    width_mm: float = 1500.0
-    length_mm: float = 3000.0
-    #: kept clear along the sheet's edges
-    margin_mm: float = 10.0
-    #: clear between two parts on a sheet
-    spacing_mm: float = 5.0
-    #: parts may turn on the sheet in steps of this
-    rotation_step_deg: float = 90.0
-    #: the nester's search time per sheet set
-    time_limit_s: float = 20.0
-
-
-def validate(panels: PanelsSpec, sheets: SheetsSpec) -> list[str]:
+def validate(panels: PanelsSpec, sheets: SheetRules) -> list[str]:
     out = []
     if panels.material not in tables.sheet_materials():
         out.append(f"[panels] material = {panels.material!r} must be one of {', '.join(sorted(tables.sheet_materials()))} "
@@ -62,12 +48,7 @@ def validate(panels: PanelsSpec, sheets: SheetsSpec) -> list[str]:
     if panels.edge_distance_mm < 2.0 * panels.hole_diameter_mm:
         out.append(f"[panels] edge_distance_mm = {panels.edge_distance_mm:g} must be at least twice hole_diameter_mm "
                    f"({2 * panels.hole_diameter_mm:g} mm): a fixing tears out of a plastic sheet nearer its edge")
-    if 2 * sheets.margin_mm >= min(sheets.width_mm, sheets.length_mm):
-        out.append(f"[sheets] margin_mm = {sheets.margin_mm:g} leaves nothing of a {sheets.width_mm:g} x {sheets.length_mm:g} mm sheet")
-    steps = 360.0 / sheets.rotation_step_deg
-    if abs(steps - round(steps)) > 1e-9:
-        out.append(f"[sheets] rotation_step_deg = {sheets.rotation_step_deg:g} must divide 360")
-    return out
+    return out + [f"[sheets] {p}" for p in sheets.problems()]
 
 
 @dataclass
@@ -172,7 +153,7 @@ def footing_obstacles(footings) -> list:
     return out
 
 
-def plan_panels(centrelines, *, grid_m: int, spec: PanelsSpec, sheets: SheetsSpec, cache: BuildCache,
+def plan_panels(centrelines, *, grid_m: int, spec: PanelsSpec, sheets: SheetRules, cache: BuildCache,
                 bars=(), footings=()) -> PanelPlan:
     """The panels between every pair of :data:`PAIRS` whose two tubes were made, and the
     findings of their making, clear of the other tubes, of the planned ``bars`` (id, axis
@@ -181,7 +162,7 @@ def plan_panels(centrelines, *, grid_m: int, spec: PanelsSpec, sheets: SheetsSpe
     :func:`solid_job` (on the workers) and put together by :func:`panel_parts`."""
     material = sheet_material(spec.material)
     rules = PanelRules(**{f.name: getattr(spec, f.name) for f in dataclasses.fields(PanelRules)})
-    usable = (sheets.width_mm - 2 * sheets.margin_mm, sheets.length_mm - 2 * sheets.margin_mm)
+    usable = sheets.usable[::-1]  # (width, length) inside the margin
     joints_at = np.arange(2, grid_m, 2) / grid_m  # every second line of the grids
     made, notes = [], []
     laid: list = []  # the sheets of the pairs before: a later pair's sheet is cut clear of them

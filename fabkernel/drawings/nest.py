@@ -1,12 +1,13 @@
 """Nesting the flat parts onto sheets, and checking every layout independently.
 
-The nester is u-nesting (MIT, pinned: it is marked alpha), with its adaptive large-neighbourhood
-search (``alns``) over several sheets: it takes the sheets, their margin, the spacing, the
-parts' holes and the allowed turns itself. ``benchmarks/bench_nesting.py`` measures it against
-the second candidate, spyrrow (MIT, bundling the MPL-2.0 jagua-rs), a strip packer made into
-sheets here sheet by sheet (:func:`spyrrow_layout`), and against bounding-box packing with
-rectpack (Apache 2.0), the baseline. u-nesting needed no more sheets than spyrrow on the
-example's panels and took a fraction of its time.
+The nester is u-nesting (MIT, pinned: it is marked alpha), its adaptive large-neighbourhood
+search (``alns``) run one sheet at a time and then over the emptiest sheets again
+(:func:`unesting_layout`). It takes the sheet, its margin, the spacing, the parts' holes and the
+allowed turns itself. The search is bounded by iterations, not by time, so a project gives the
+same sheets on every machine. ``benchmarks/bench_nesting.py`` measures it against bounding-box
+packing with rectpack (Apache 2.0), the baseline, and against the second candidate, spyrrow (MIT,
+bundling the MPL-2.0 jagua-rs), a strip packer made into sheets here sheet by sheet
+(:func:`spyrrow_layout`).
 
 Every layout is checked by :func:`verify` with shapely on the parts' true outlines (arcs to
 0.05 mm), not by the nester: no two parts closer than the spacing, nothing within the margin,
@@ -25,41 +26,10 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import GeometryError, InputError
+from ..parts.sheet import SheetRules
 from .flat import FlatPart
 
 __all__ = ["SheetRules", "Placement", "Layout", "nest", "verify", "rectpack_layout", "spyrrow_layout", "unesting_layout"]
-
-
-@dataclass(frozen=True)
-class SheetRules:
-    width_mm: float = 1500.0
-    length_mm: float = 3000.0
-    margin_mm: float = 10.0
-    spacing_mm: float = 5.0
-    rotation_step_deg: float = 90.0
-    time_limit_s: float = 20.0
-    seed: int = 1
-
-    def __post_init__(self):
-        for name in ("width_mm", "length_mm", "spacing_mm", "rotation_step_deg", "time_limit_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise InputError(f"sheets: {name} = {v!r} must be a positive number")
-        if not (math.isfinite(self.margin_mm) and self.margin_mm >= 0):
-            raise InputError(f"sheets: margin_mm = {self.margin_mm!r} must be zero or more")
-        if 2 * self.margin_mm >= min(self.width_mm, self.length_mm):
-            raise InputError(f"sheets: a margin of {self.margin_mm:g} mm leaves nothing of a "
-                             f"{self.length_mm:g} x {self.width_mm:g} mm sheet")
-
-    @property
-    def usable(self) -> tuple[float, float]:
-        """(length, width) inside the margin."""
-        return self.length_mm - 2 * self.margin_mm, self.width_mm - 2 * self.margin_mm
-
-    @property
-    def angles(self) -> list[float]:
-        n = int(round(360.0 / self.rotation_step_deg))
-        return [k * 360.0 / n for k in range(n)]
 
 
 @dataclass(frozen=True)
@@ -108,7 +78,9 @@ class Layout:
 
 
 def _too_large(parts: Sequence[FlatPart], rules: SheetRules) -> None:
-    """FabError (GeometryError) for the first part that fits the sheet in no allowed turn."""
+    """FabError (GeometryError) for the first part that fits the sheet in no allowed turn
+    (InputError first if the rules themselves are unusable)."""
+    rules.check()
     length, width = rules.usable
     for p in parts:
         pts = p.outline.sampled(0.2)
@@ -160,13 +132,13 @@ def _extent(shape, rot: float, dx: float) -> float:
     return float((pts[:, 0] * math.cos(a) - pts[:, 1] * math.sin(a)).max() + dx)
 
 
-def spyrrow_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None) -> Layout:
+def spyrrow_layout(parts: Sequence[FlatPart], rules: SheetRules, seconds: float = 20.0, progress=None) -> Layout:
     """Parts nested with spyrrow's strip packer, sheet by sheet.
 
     For each sheet, the remaining parts are packed as one strip and the parts that lie wholly
     within the sheet's usable length are kept; then the gap the cut leaves is filled: the
     remaining parts, largest first, each joins the sheet if a strip of the sheet's parts and it
-    still fits the sheet's length (``time_limit_s`` for the first strip, a fifth of it for each
+    still fits the sheet's length (``seconds`` for the first strip, a fifth of it for each
     try)."""
     import spyrrow
 
@@ -182,7 +154,7 @@ def spyrrow_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None) 
     while remaining:
         if progress:
             progress(f"sheet {sheet + 1}: nesting {len(remaining)} parts")
-        total, placed = _strip(shapes, remaining, rules, rules.time_limit_s, f"sheet-{sheet + 1}")
+        total, placed = _strip(shapes, remaining, rules, seconds, f"sheet-{sheet + 1}")
         kept = [p for p in placed if _extent(shapes[p[0]], p[1], p[2]) <= length + 1e-6] if total > length else placed
         if not kept:
             raise GeometryError(f"sheet {sheet + 1}: the nester placed none of {', '.join(remaining[:5])} within the sheet")
@@ -192,7 +164,7 @@ def spyrrow_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None) 
             for cand in [c for c in remaining if c not in ids]:
                 if area[cand] > free:
                     continue
-                try_len, try_placed = _strip(shapes, sorted(ids | {cand}), rules, rules.time_limit_s / 5.0, f"sheet-{sheet + 1}+")
+                try_len, try_placed = _strip(shapes, sorted(ids | {cand}), rules, seconds / 5.0, f"sheet-{sheet + 1}+")
                 if try_len <= length + 1e-6:
                     ids.add(cand)
                     kept, free = try_placed, free - area[cand]
@@ -235,36 +207,98 @@ def rectpack_layout(parts: Sequence[FlatPart], rules: SheetRules) -> Layout:
     return Layout(rules, tuple(placements), "rectpack (boxes)", time.perf_counter() - t0, {p.id: p for p in parts})
 
 
-def unesting_layout(parts: Sequence[FlatPart], rules: SheetRules, strategy: str = "alns") -> Layout:
-    """Parts nested with u-nesting over as many sheets as they need."""
+def _unesting_geometry(p: FlatPart, rules: SheetRules) -> dict:
+    return {"id": p.id, "polygon": [list(c) for c in _nest_polygon(p)], "quantity": 1, "rotations": rules.angles,
+            "holes": [[list(map(float, c)) for c in h.sampled(0.2)] for h in p.cuts]}
+
+
+def unesting_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None) -> Layout:
+    """Parts nested with u-nesting's alns, one sheet at a time, then the emptiest sheets packed
+    again into one sheet fewer where they can be.
+
+    Each sheet takes the most of the remaining parts' area the search finds in
+    ``search_iterations`` (the parts offered largest first). Then, while there are more sheets
+    than the parts' area needs, the m emptiest sheets (m = 2, 3, ...) are nested again, at twice
+    the iterations and with up to three seeds, into m - 1 sheets; this is only asked where their
+    parts are no denser than the densest sheet so far. A search counted in iterations gives the
+    same sheets on any machine; ``time_limit_s`` caps the whole, and a layout it cut short says so
+    in its ``nester``."""
     import u_nesting
 
     _too_large(parts, rules)
     t0 = time.perf_counter()
-    geoms = [{"id": p.id, "polygon": [list(c) for c in _nest_polygon(p)], "quantity": 1, "rotations": rules.angles,
-              "holes": [[list(map(float, c)) for c in h.sampled(0.2)] for h in p.cuts]} for p in parts]
-    cfg = {"strategy": strategy, "spacing": rules.spacing_mm + _SLACK_MM, "margin": rules.margin_mm + _SLACK_MM,
-           "time_limit_ms": int(rules.time_limit_s * 1000), "multi_sheet": True}
-    if strategy not in ("blf", "nfp"):
-        cfg["seed"] = int(rules.seed)
-    r = u_nesting.solve_2d(geoms, {"width": rules.length_mm, "height": rules.width_mm}, cfg)
-    if not r["success"]:
-        raise GeometryError(f"the nester refused the parts: {r.get('code')} {r.get('error')}")
-    if not r["all_placed"]:
-        left = ", ".join(str(u) for u in (r.get("unplaced") or [])[:5])
-        raise GeometryError(f"the nester left {r['unplaced_count']} parts unplaced ({left}): each fits a sheet alone, "
-                            "so raise [sheets] time_limit_s")
-    sheets = sorted({int(pl["boundary_index"]) for pl in r["placements"]})
-    index = {b: k for k, b in enumerate(sheets)}
-    placements = tuple(Placement(str(pl["geometry_id"]), index[int(pl["boundary_index"])],
-                                 math.degrees(pl["rotation"][0]) if pl["rotation"] else 0.0,  # radians out, degrees in
-                                 float(pl["position"][0]), float(pl["position"][1])) for pl in r["placements"])
-    return Layout(rules, placements, f"u-nesting {strategy}", time.perf_counter() - t0, {p.id: p for p in parts})
+    deadline = t0 + rules.time_limit_s
+    geoms = {p.id: _unesting_geometry(p, rules) for p in parts}
+    area = {p.id: p.outline.area for p in parts}
+    length, width = rules.usable
+    sheet_area = length * width
+    capped = False
+
+    def one_sheet(ids: list[str], iterations: int, seed: int) -> list[dict]:
+        nonlocal capped
+        left_ms = int((deadline - time.perf_counter()) * 1000)
+        cfg = {"strategy": "alns", "spacing": rules.spacing_mm + _SLACK_MM, "margin": rules.margin_mm + _SLACK_MM,
+               "time_limit_ms": max(left_ms, 1000), "max_iterations": int(iterations), "seed": int(seed),
+               "multi_sheet": False}
+        r = u_nesting.solve_2d([geoms[i] for i in ids], {"width": rules.length_mm, "height": rules.width_mm}, cfg)
+        if not r["success"]:
+            raise GeometryError(f"the nester refused the parts: {r.get('code')} {r.get('error')}")
+        capped = capped or r.get("stop_reason") == "time_limit"
+        return list(r["placements"])
+
+    def fill(ids: list[str], iterations: int, seed: int, most: int | None = None) -> list[list[dict]] | None:
+        """Sheets holding all ``ids``, each as full as the search makes it; None past ``most``."""
+        rest, out = sorted(ids, key=lambda i: (-area[i], i)), []
+        while rest:
+            if most is not None and len(out) >= most:
+                return None
+            placed = one_sheet(rest, iterations, seed)
+            if not placed:
+                raise GeometryError(f"the nester placed none of {', '.join(rest[:5])} on an empty sheet, though each "
+                                    "fits one alone: raise [sheets] search_iterations or time_limit_s")
+            out.append(placed)
+            done = {str(pl["geometry_id"]) for pl in placed}
+            rest = [i for i in rest if i not in done]
+            if progress and most is None:
+                progress(f"sheet {len(out)}: {len(placed)} parts, {len(rest)} left")
+        return out
+
+    def used(sheet: list[dict]) -> float:
+        return sum(area[str(pl["geometry_id"])] for pl in sheet) / sheet_area
+
+    sheets = fill(list(geoms), rules.search_iterations, rules.seed)
+    fewest = math.ceil(sum(area.values()) / sheet_area - 1e-9)
+    m = 2
+    while len(sheets) > fewest and m <= len(sheets) and time.perf_counter() < deadline:
+        emptiest = sorted(range(len(sheets)), key=lambda k: (used(sheets[k]), k))[:m]
+        if sum(used(sheets[k]) for k in emptiest) > (m - 1) * max(used(s) for s in sheets):
+            m += 1
+            continue
+        ids = [str(pl["geometry_id"]) for k in emptiest for pl in sheets[k]]
+        if progress:
+            progress(f"nesting the {m} emptiest sheets again into {m - 1}")
+        again = None
+        for seed in range(rules.seed, rules.seed + 3):
+            again = fill(ids, 2 * rules.search_iterations, seed, most=m - 1)
+            if again or time.perf_counter() >= deadline:
+                break
+        if again:
+            sheets = [s for k, s in enumerate(sheets) if k not in emptiest] + again
+            m = 2
+        else:
+            m += 1
+    sheets.sort(key=lambda s: -used(s))
+    placements = tuple(Placement(str(pl["geometry_id"]), k, math.degrees(pl["rotation"][0]) if pl["rotation"] else 0.0,
+                                 float(pl["position"][0]), float(pl["position"][1]))  # radians out, degrees in
+                       for k, s in enumerate(sheets) for pl in s)
+    name = f"u-nesting {u_nesting.version()} alns, sheet by sheet" + (" (cut short by time_limit_s)" if capped else "")
+    return Layout(rules, placements, name, time.perf_counter() - t0, {p.id: p for p in parts})
 
 
 def nest(parts: Sequence[FlatPart], rules: SheetRules, progress=None) -> Layout:
     """All ``parts`` on sheets with u-nesting, checked by :func:`verify` (a layout that fails
     the check raises GeometryError rather than reaching the cutter)."""
+    rules.check()
     if not parts:
         return Layout(rules, (), "none", 0.0, {})
     ids = [p.id for p in parts]
@@ -272,7 +306,7 @@ def nest(parts: Sequence[FlatPart], rules: SheetRules, progress=None) -> Layout:
         raise InputError("flat parts need unique ids: " + ", ".join(sorted({i for i in ids if ids.count(i) > 1})))
     if progress:
         progress(f"nesting {len(parts)} parts on {rules.length_mm:g} x {rules.width_mm:g} mm sheets")
-    layout = unesting_layout(parts, rules)
+    layout = unesting_layout(parts, rules, progress)
     problems = verify(layout)
     if problems:
         raise GeometryError(f"the nested layout fails its check: {problems[0]} (and {len(problems) - 1} more)")

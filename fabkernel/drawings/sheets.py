@@ -19,8 +19,7 @@ _LAYOUTS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def sheet_rules(project) -> SheetRules:
-    s = project.section("sheets")
-    return SheetRules(s.width_mm, s.length_mm, s.margin_mm, s.spacing_mm, s.rotation_step_deg, s.time_limit_s)
+    return project.section("sheets")
 
 
 def sheet_layout(build, progress=None) -> list[tuple[str, Layout]]:
