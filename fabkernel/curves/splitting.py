@@ -50,6 +50,8 @@ __all__ = ["piece_at", "splice_straight_mm", "split_centreline"]
 _EPS_MM = 1e-7
 #: The pieces may be this much (mm) longer than the shortest longest piece the bisection finds.
 _SLACK_MM = 1e-6
+#: two places for a cut this close in merit are a tie (mm)
+_TIE_MM = 0.01
 #: Bisection steps for the shortest longest piece: 60 halvings of a few metres is below 1e-12 mm.
 _BISECTIONS = 60
 
@@ -136,12 +138,15 @@ class _Plan:
 
 
 def _nearest_in(intervals, target: float) -> float:
-    best, best_d = None, math.inf
-    for lo, hi in intervals:
-        x = min(max(target, lo), hi)
-        if abs(x - target) < best_d:
-            best, best_d = x, abs(x - target)
-    return best
+    """The point of ``intervals`` nearest ``target``; of points as near within :data:`_TIE_MM`,
+    the first along the tube. Ties are common by construction (a cut kept clear of a bar that
+    lands on the middle has as good a place on either side), and a tie broken by float noise
+    gives other pieces on another machine."""
+    near = [(abs(x - target), x) for x in (min(max(target, lo), hi) for lo, hi in intervals)]
+    if not near:
+        return None
+    best = min(d for d, _ in near)
+    return min(x for d, x in near if d <= best + _TIE_MM)
 
 
 def _label(name: str | None) -> str:
