@@ -123,6 +123,34 @@ def test_counts_follow_the_design_rules(built):
         assert any(p.id.startswith(prefix) for p in m.family("grid_bar") + m.family("vertical_bar")), prefix
 
 
+def test_flat_rungs_are_slid_onto_steeper_ends_not_dropped(built):
+    """Every bar whose ends were slid (bar.ends_slid) is made, within the window, and meets both
+    of its tubes at bar.min_angle or more, measured from its solid's axis against the bent
+    centrelines; the ropes run through its holes where they were moved to."""
+    from fabkernel import tables
+
+    build, _, _ = built
+    m = build.model
+    slid = build.findings_of("bar.ends_slid")
+    window, least = tables.rule_limit("bar.ends_slid"), tables.rule_limit("bar.min_angle")
+    bars = {p.id: p for p in m.family("grid_bar") + m.family("vertical_bar")}
+    rings = {tuple(q) for r in m.family("rope") for q in r.fabrication["points"]}
+    for f in slid:
+        assert f.parts[0] in bars and 0 < f.measured <= f.limit == window, f.parts[0]
+        bar = bars[f.parts[0]]
+        a, b = (np.asarray(q, float) for q in bar.fabrication["axis"])
+        u = (b - a) / np.linalg.norm(b - a)
+        for end, tube in zip((a, b), bar.id.split("-")[2:4]):
+            axis = build.centrelines[tube].sample()
+            k = int(np.argmin(np.linalg.norm(axis - end, axis=1)))
+            t = axis[min(k + 1, len(axis) - 1)] - axis[max(k - 1, 0)]
+            angle = np.degrees(np.arccos(abs(float(u @ t)) / np.linalg.norm(t)))
+            assert angle >= least - 0.05, (bar.id, tube, angle)
+        if bar.family == "grid_bar":  # drilled: the ropes pass where its holes went
+            holes = {tuple(h) for h in bar.fabrication["holes"]}
+            assert len(bar.fabrication["planned_holes"]) == len(holes) > 0 and holes & rings, bar.id
+
+
 def test_sections_follow_the_ratio_table(built):
     build, _, _ = built
     sizes = build.extras["sizes"]
@@ -415,3 +443,42 @@ def test_nothing_but_the_footings_goes_into_the_surfacing(built):
         assert low > 0, name
         if fam in ("edge_tube", "grid_bar", "vertical_bar"):
             assert d.Value() >= clearance - 1e-6, (name, d.Value())
+
+
+def test_a_flat_rung_slides_its_ends_until_it_meets_both_rails_steeply_enough():
+    """steeper_ends on two parallel straight rails 800 mm apart: a rung leaning 24.0 deg onto
+    them (under bar.min_angle, 25 deg) needs its ends 84.4 mm closer along x; on a 10 mm step
+    the least larger slide is 50 mm. The rung stays on its rails, its drill points keep their
+    fractions along it, and a rung needing more than the window is refused."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    from fabkernel.details.bars import steeper_ends
+
+    @dataclasses.dataclass(frozen=True)
+    class Rung:
+        id: str
+        p0: tuple
+        p1: tuple
+        rails: tuple
+        drill_points: tuple
+
+    x = np.linspace(-3000.0, 6000.0, 4501)
+    axes = {"A": np.c_[x, np.zeros_like(x), np.zeros_like(x)], "B": np.c_[x, np.full_like(x, 800.0), np.zeros_like(x)]}
+    index = SimpleNamespace(axes=axes, sections={"A": SimpleNamespace(od=76.1), "B": SimpleNamespace(od=42.4)},
+                            tangent=lambda name, p: np.array([1.0, 0.0, 0.0]))
+    p0, p1 = np.array([500.0, 0.0, 0.0]), np.array([2300.0, 800.0, 0.0])
+    drills = tuple(tuple(map(float, p0 + f * (p1 - p0))) for f in (0.25, 0.5, 0.75))
+    lean = lambda a, b: np.degrees(np.arctan2(abs(b[1] - a[1]), abs(b[0] - a[0])))  # noqa: E731
+    assert lean(p0, p1) < 25.0
+    moved, (s0, s1) = steeper_ends(Rung("b", tuple(p0), tuple(p1), ("A", "B"), drills), index, 25.0, 200.0)
+    q0, q1 = np.array(moved.p0), np.array(moved.p1)
+    assert lean(q0, q1) >= 25.0
+    assert q0[1] == pytest.approx(0.0) and q1[1] == pytest.approx(800.0)  # still on the rails
+    assert max(abs(s0), abs(s1)) == pytest.approx(50.0)
+    assert abs(s0) + abs(s1) >= 1800.0 - 800.0 / np.tan(np.radians(25.0))
+    assert q0[0] - p0[0] == pytest.approx(s0) and q1[0] - p1[0] == pytest.approx(s1)
+    for f, d in zip((0.25, 0.5, 0.75), moved.drill_points):
+        assert np.asarray(d) == pytest.approx(q0 + f * (q1 - q0))
+    far = Rung("c", tuple(p0), (4000.0, 800.0, 0.0), ("A", "B"), ())
+    assert steeper_ends(far, index, 25.0, 200.0) is None

@@ -157,11 +157,14 @@ def _hung_ropes(planned, bars) -> tuple[list[Part], list[Finding]]:
     """The ropes as they hang: through the holes of the bars that were made (a planned rope
     point on a bar left out, or inside a tube a bar was split at, is not there). A rope that
     finds fewer than two holes is not hung, and a finding says so."""
-    holes = {h for b in bars for h in b.fabrication.get("holes", ())}
+    holes = {}  # where each planned rope ring is drilled (a bar whose ends were slid moved its holes)
+    for b in bars:
+        made = b.fabrication.get("holes", ())
+        holes.update(zip(b.fabrication.get("planned_holes", made), made))
     material = tables.material("rope").name
     parts, notes = [], []
     for r in planned:
-        pts = [p for p in r.points if p in holes]
+        pts = [holes[p] for p in r.points if p in holes]
         if len(pts) < 2:
             notes.append(Finding.of("rope.not_hung", measured=len(pts), parts=(r.id,), location=r.points[0],
                                     advice=f"{len(pts)} of its {len(r.points)} rope rings are on bars that were made"))

@@ -27,7 +27,7 @@ from fabkernel.parts.tube_index import TubeIndex
 from .holes import drill_part
 from .saddle import bar_between
 
-__all__ = ["BarJob", "BarResult", "bar_passage", "branch_section", "make_bar"]
+__all__ = ["BarJob", "BarResult", "bar_passage", "branch_section", "make_bar", "steeper_ends"]
 
 
 @dataclass(frozen=True)
@@ -121,11 +121,84 @@ def bar_passage(bar, bar_radius: float, axes: Mapping[str, np.ndarray], radii: M
     return tuple(stretch.get(k, 0.0) + bar_radius + radii[r] for k, r in enumerate(bar.rails))
 
 
-def make_bar(job: BarJob, index: TubeIndex, *, split: bool = True) -> BarResult:
+def _along(axis_pts: np.ndarray, p, offsets: np.ndarray, keep: float):
+    """Points of the axis polyline ``axis_pts`` at arc-length ``offsets`` from its point nearest
+    ``p``, and the offsets kept: those that stay at least ``keep`` from both ends of the axis."""
+    seg = np.diff(axis_pts, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    s = np.concatenate(([0.0], np.cumsum(seg_len)))
+    i = int(np.argmin(np.linalg.norm(axis_pts - np.asarray(p, float), axis=1)))
+    target = s[i] + offsets
+    ok = (target >= keep) & (target <= s[-1] - keep)
+    target, offsets = target[ok], offsets[ok]
+    pts = np.column_stack([np.interp(target, s, axis_pts[:, j]) for j in range(3)])
+    return pts, offsets
+
+
+def steeper_ends(bar, index: TubeIndex, min_angle_deg: float, window_mm: float, step_mm: float = 10.0):
+    """The bar with its two end points slid along their rails, each by at most ``window_mm``,
+    so that it meets both at ``min_angle_deg`` or more; of all such, the one whose larger slide
+    is least (then whose slides sum least), with the two slides (mm, signed along the rails'
+    sampled direction); None when there is none. Its drill points keep their places along it,
+    as fractions of its length. Each end stays two tube diameters from its tube's ends."""
+    offsets = np.arange(-window_mm, window_mm + step_mm / 2.0, step_mm)
+    ends, tangents, slid = [], [], []
+    for r, q in zip(bar.rails, (bar.p0, bar.p1)):
+        pts, off = _along(index.axes[r], q, offsets, keep=2.0 * index.sections[r].od)
+        if not len(off):
+            return None
+        ends.append(pts), slid.append(off)
+        tangents.append(np.array([index.tangent(r, x) for x in pts]))
+    d = ends[1][None, :, :] - ends[0][:, None, :]
+    u = d / np.maximum(np.linalg.norm(d, axis=2), 1e-9)[:, :, None]
+    cos0 = np.abs(np.einsum("ijk,ik->ij", u, tangents[0]))
+    cos1 = np.abs(np.einsum("ijk,jk->ij", u, tangents[1]))
+    steep = np.degrees(np.arccos(np.minimum(1.0, np.maximum(cos0, cos1)))) >= min_angle_deg
+    if not steep.any():
+        return None
+    a0, a1 = np.abs(slid[0])[:, None], np.abs(slid[1])[None, :]
+    cost = np.where(steep, np.maximum(a0, a1) + 1e-3 * (a0 + a1), np.inf)
+    i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    p0, p1 = ends[0][i], ends[1][j]
+    a, c = np.asarray(bar.p0, float), np.asarray(bar.p1, float)
+    L2 = float(np.dot(c - a, c - a))
+    drills = tuple(tuple(map(float, p0 + float(np.dot(np.asarray(h) - a, c - a) / L2) * (p1 - p0))) for h in bar.drill_points)
+    moved = dataclasses.replace(bar, p0=tuple(map(float, p0)), p1=tuple(map(float, p1)), drill_points=drills)
+    return moved, (float(slid[0][i]), float(slid[1][j]))
+
+
+def _slid(job: BarJob, index: TubeIndex, split: bool, angles: list[float], min_angle: float) -> BarResult:
+    """The bar made with its ends slid along the rails (:func:`steeper_ends`), with a note saying
+    by how much; or the ``bar.min_angle`` finding when no slide within the window helps. The
+    parts made keep, beside their holes, where those holes were planned (``planned_holes``), so
+    the ropes find them."""
+    b = job.bar
+    k = int(np.argmin(angles))
+    window = tables.rule_limit("bar.ends_slid")
+    found = steeper_ends(b, index, min_angle, window)
+    if found is None:
+        return BarResult((), (_finding("bar.min_angle", b, f"meets tube-{b.rails[k]} too flat for a saddle weld, and no end "
+                                         f"points within {window:g} mm along the rails meet both at {min_angle:g} deg",
+                                         measured=min(angles), parts=(f"tube-{b.rails[k]}",),
+                                         location=(b.p0, b.p1)[k]),))
+    moved, (s0, s1) = found
+    made = make_bar(dataclasses.replace(job, bar=moved), index, split=split, slide=False)
+    planned = dict(zip(moved.drill_points, b.drill_points))
+    parts = tuple(dataclasses.replace(p, fabrication={**p.fabrication, "planned_holes": tuple(
+        planned[h] for h in p.fabrication.get("holes", ()))}) for p in made.parts)
+    note = _finding("bar.ends_slid", b, f"met tube-{b.rails[k]} at {min(angles):.1f} deg: its ends slid {s0:+.0f} mm along "
+                    f"tube-{b.rails[0]} and {s1:+.0f} mm along tube-{b.rails[1]} to meet both at {min_angle:g} deg or more",
+                    measured=max(abs(s0), abs(s1)), limit=window, location=(b.p0, b.p1)[k])
+    return BarResult(parts, (note,) + made.findings, made.joints)
+
+
+def make_bar(job: BarJob, index: TubeIndex, *, split: bool = True, slide: bool = True) -> BarResult:
     """One bar between two tubes of ``index``, saddle-cut onto both and drilled (see module).
     A bar that would run through a third tube is split there, as a welder would, into two bars
     saddle-cut onto it (``<id>-via-<tube>-1`` from the first rail, ``-2`` to the second), each
-    held to every rule a bar is; with ``split`` False it is left out instead."""
+    held to every rule a bar is; with ``split`` False it is left out instead. A bar that meets a
+    rail flatter than ``bar.min_angle`` has its ends slid along the rails within the window of
+    ``bar.ends_slid`` first (with ``slide`` False it is left out instead)."""
     b = job.bar
     radii = index.radii
     section = branch_section(job.section, (2 * radii[b.rails[0]], 2 * radii[b.rails[1]]))
@@ -147,6 +220,8 @@ def make_bar(job: BarJob, index: TubeIndex, *, split: bool = True) -> BarResult:
               for r, q in zip(b.rails, (b.p0, b.p1))]
     min_angle = tables.rule_limit("bar.min_angle")
     if min(angles) < min_angle:
+        if slide:
+            return _slid(job, index, split, angles, min_angle)
         k = int(np.argmin(angles))
         return BarResult((), (_finding("bar.min_angle", b, f"meets tube-{b.rails[k]} too flat for a saddle weld",
                                          measured=min(angles), parts=(f"tube-{b.rails[k]}",),
@@ -199,7 +274,7 @@ def _split_at(job: BarJob, index: TubeIndex, crossing: Finding) -> BarResult:
         dataclasses.replace(b, id=f"{b.id}-via-{tube}-1", p1=tuple(map(float, q)), rails=(b.rails[0], tube), drill_points=first),
         dataclasses.replace(b, id=f"{b.id}-via-{tube}-2", p0=tuple(map(float, q)), rails=(tube, b.rails[1]), drill_points=second),
     )
-    made = [make_bar(dataclasses.replace(job, bar=h), index, split=False) for h in halves]
+    made = [make_bar(dataclasses.replace(job, bar=h), index, split=False, slide=False) for h in halves]
     note = _finding("bar.split", b, f"split at tube-{tube} into {halves[0].id} and {halves[1].id}"
                     + (f"; {dropped} hole(s) inside the tube dropped" if dropped else ""),
                     measured=crossing.measured, limit=crossing.limit,
