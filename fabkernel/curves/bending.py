@@ -51,6 +51,7 @@ turns the nominal LRA back into IP coordinates.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field
 
@@ -201,6 +202,11 @@ class Centreline:
             return Wire(self.edges())
         except Exception as exc:  # OCC refuses to connect the edges
             raise GeometryError(f"line-arc centreline with {self.n_bends} bends could not be joined into a wire: {exc}") from exc
+
+    @property
+    def digest(self) -> str:
+        """A key of its geometry (IPs and CLR): equal for two centrelines that bend alike."""
+        return hashlib.sha1(np.ascontiguousarray(self.ips, float).tobytes() + np.float64(self.clr).tobytes()).hexdigest()
 
     def with_ips(self, ips) -> "Centreline":
         """The centreline of the same die, clamp and tube on other IPs (a move or a cut of this

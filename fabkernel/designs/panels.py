@@ -9,7 +9,6 @@ workers.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import math
 from dataclasses import dataclass
 
@@ -65,11 +64,7 @@ class PanelPlan:
 
 
 def _strip_key(a, b) -> str:
-    h = hashlib.sha1()
-    for cl in (a, b):
-        h.update(np.ascontiguousarray(cl.ips, float).tobytes())
-        h.update(np.float64(cl.clr).tobytes())
-    return "strip-" + h.hexdigest()
+    return f"strip-{a.digest}-{b.digest}"
 
 
 #: the rails' bends are followed in steps of this: each chord then lies within 0.035 mm of its
@@ -85,8 +80,7 @@ def _strip(a, b):
 
 def _axis(cl, cache: BuildCache):
     """A tube's axis as points at most 20 mm apart (arcs within 0.03 mm)."""
-    h = hashlib.sha1(np.ascontiguousarray(cl.ips, float).tobytes() + np.float64(cl.clr).tobytes()).hexdigest()
-    return cache.get("axis-" + h, lambda: cl.sample(20.0))[0]
+    return cache.get("axis-" + cl.digest, lambda: cl.sample(20.0))[0]
 
 
 #: a sheet keeps at least this much off its own tubes' outside, or it is not made

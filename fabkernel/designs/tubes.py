@@ -11,11 +11,8 @@ a tube reuses its solids.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 from dataclasses import dataclass
 from typing import Mapping
-
-import numpy as np
 
 from .. import tables
 from ..curves import design_points, measure_deviation
@@ -54,10 +51,6 @@ class TubeStage:
     nodes: list
     #: how far every tube was raised after the moves to keep the ground clearance (mm)
     rise: float = 0.0
-
-
-def _digest(cl) -> str:
-    return hashlib.sha1(np.ascontiguousarray(cl.ips, float).tobytes()).hexdigest()
 
 
 def _node_cuts(res: Resolution, radii: Mapping[str, float]):
@@ -133,8 +126,8 @@ def tube_stage(curves, sections: Mapping[str, tables.CHS], *, bend_tol: float, s
     avoid = {n: tuple((u * cls[n].length - 2 * sections[n].od, u * cls[n].length + 2 * sections[n].od)
                       for u in (landings or {}).get(n, ())) for n in curves}
     jobs = {n: (n, cls[n], sections[n], stock, tuple(sorted(cuts.get(n, ()), key=lambda c: c.s)), avoid[n]) for n in curves}
-    keys = {n: ("sweep", n, _digest(cls[n]), sections[n].name, stock,
-                tuple((c.s, c.thick, _digest(c.rod), c.radius) for c in jobs[n][4]), avoid[n]) for n in curves}
+    keys = {n: ("sweep", n, cls[n].digest, sections[n].name, stock,
+                tuple((c.s, c.thick, c.rod.digest, c.radius) for c in jobs[n][4]), avoid[n]) for n in curves}
     todo = sorted((n for n in curves if keys[n] not in cache.store), key=lambda n: -cls[n].length)
     for name, result in zip(todo, workers.map(split_sweep, [jobs[n] for n in todo])):
         cache.store[keys[name]] = result

@@ -18,6 +18,7 @@ A sheet lies with its length along x and its width along y, from the origin. Len
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -60,7 +61,12 @@ class Layout:
         return 1 + max((p.sheet for p in self.placements), default=-1)
 
     def sheets(self) -> list[list[FlatPart]]:
-        """Per sheet, its parts placed on it."""
+        """Per sheet, its parts placed on it (placed once: the BOM, the check and the DXF writer
+        all read them)."""
+        return self._placed
+
+    @functools.cached_property
+    def _placed(self) -> list[list[FlatPart]]:
         out: list[list[FlatPart]] = [[] for _ in range(self.sheet_count)]
         for p in self.placements:
             out[p.sheet].append(self.parts[p.part_id].placed(p.matrix))

@@ -12,7 +12,6 @@ pieces it makes there are kept per worker.
 
 from __future__ import annotations
 
-import hashlib
 from typing import Mapping
 
 import numpy as np
@@ -35,8 +34,7 @@ class TubeIndex:
             for name, edges in self.edges.items()
         }
         # what a piece's solid depends on: the centreline's bend points and die, and the OD
-        self.geometry = {name: (hashlib.sha1(np.ascontiguousarray(cl.ips, float).tobytes()).hexdigest(), cl.clr,
-                                self.sections[name].od) for name, cl in centrelines.items()}
+        self.geometry = {name: (cl.digest, self.sections[name].od) for name, cl in centrelines.items()}
         self.cache: dict[tuple[str, int, int], object] = {}
         self.trees: dict[str, cKDTree] = {}
 
