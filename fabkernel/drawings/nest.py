@@ -104,18 +104,39 @@ def _too_large(parts: Sequence[FlatPart], rules: SheetRules) -> None:
                                 f"sheet inside its {rules.margin_mm:g} mm margin at any turn of {rules.rotation_step_deg:g} deg")
 
 
+#: the nester sees each part through a polygon of few corners that holds the true outline:
+#: the outline widened by this (mm) and simplified by nine tenths of it. A holding polygon needs
+#: no slack on the spacing, and the nester's time grows with the corners: on the panels of two
+#: recordings, 0.5 mm gives half the corners of a 0.2 mm sampling of the arcs (1125 against
+#: 2438 on 38 panels) and halves the time of a sheet
+_HULL_MM = 1.0
+
+
 def _nest_polygon(p: FlatPart) -> list[tuple[float, float]]:
-    """The outline the nester sees: the true one within 0.2 mm (the spacing asked of the nester
-    is widened by that much)."""
+    """The outline the nester sees: a polygon of few corners that holds the true outline (see
+    :data:`_HULL_MM`)."""
     from shapely.geometry import Polygon
 
-    poly = Polygon(p.outline.sampled(0.2)).buffer(0)
+    poly = Polygon(p.outline.sampled(0.05)).buffer(_HULL_MM, quad_segs=4).simplify(0.9 * _HULL_MM)
     return [tuple(map(float, c)) for c in np.asarray(poly.exterior.coords)[:-1]]
 
 
-#: what the nester is asked to keep beyond the spacing: the polygons it sees lie up to 0.2 mm
-#: inside the arcs
-_SLACK_MM = 0.5
+def _nest_holes(p: FlatPart) -> list[list[list[float]]]:
+    """The inner cuts the nester may put parts into, each a polygon of few corners held by the
+    true cut (narrowed as the outline is widened); cuts too small for that are left out."""
+    from shapely.geometry import Polygon
+
+    out = []
+    for h in p.cuts:
+        g = Polygon(h.sampled(0.05)).buffer(-_HULL_MM, quad_segs=4).simplify(0.9 * _HULL_MM)
+        if g.geom_type == "Polygon" and not g.is_empty and g.area > 0:
+            out.append([list(map(float, c)) for c in np.asarray(g.exterior.coords)[:-1]])
+    return out
+
+
+#: what the nester is asked to keep beyond the spacing and margin: the polygons it sees hold
+#: the true outlines, so only a guard against its own rounding
+_SLACK_MM = 0.01
 
 
 def _strip(shapes, ids, rules: SheetRules, seconds: float, name: str):
@@ -215,7 +236,15 @@ def rectpack_layout(parts: Sequence[FlatPart], rules: SheetRules) -> Layout:
 
 def _unesting_geometry(p: FlatPart, rules: SheetRules) -> dict:
     return {"id": p.id, "polygon": [list(c) for c in _nest_polygon(p)], "quantity": 1, "rotations": rules.angles,
-            "holes": [[list(map(float, c)) for c in h.sampled(0.2)] for h in p.cuts]}
+            "holes": _nest_holes(p)}
+
+
+#: the most sheets nested again at once (into one fewer); each more costs a search of every
+#: sheet it holds
+_RENEST_MOST = 4
+#: the whole search is made from this many seeds and the best layout kept: the search is
+#: chaotic, and on the example one seed in three stays a sheet above the other two
+_RESTARTS = 3
 
 
 def unesting_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None) -> Layout:
@@ -224,11 +253,11 @@ def unesting_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None)
 
     Each sheet takes the most of the remaining parts' area the search finds in
     ``search_iterations`` (the parts offered largest first). Then, while there are more sheets
-    than the parts' area needs, the m emptiest sheets (m = 2, 3, ...) are nested again, at twice
-    the iterations and with up to three seeds, into m - 1 sheets; this is only asked where their
-    parts are no denser than the densest sheet so far. A search counted in iterations gives the
-    same sheets on any machine; ``time_limit_s`` caps the whole, and a layout it cut short says so
-    in its ``nester``."""
+    than the parts' area needs, the m emptiest sheets (m = 2, 3, 4) are nested again, at twice
+    the iterations, into m - 1 sheets; this is only asked where their parts are no denser than
+    the densest sheet so far. All of it is done from :data:`_RESTARTS` seeds and the layout with
+    the fewest sheets kept. A search counted in iterations gives the same sheets on any machine;
+    ``time_limit_s`` caps the whole, and a layout it cut short says so in its ``nester``."""
     import u_nesting
 
     _too_large(parts, rules)
@@ -266,33 +295,41 @@ def unesting_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None)
             done = {str(pl["geometry_id"]) for pl in placed}
             rest = [i for i in rest if i not in done]
             if progress and most is None:
-                progress(f"sheet {len(out)}: {len(placed)} parts, {len(rest)} left")
+                progress(f"seed {seed}, sheet {len(out)}: {len(placed)} parts, {len(rest)} left")
         return out
 
     def used(sheet: list[dict]) -> float:
         return sum(area[str(pl["geometry_id"])] for pl in sheet) / sheet_area
 
-    sheets = fill(list(geoms), rules.search_iterations, rules.seed)
+    def search(seed: int) -> list[list[dict]]:
+        sheets = fill(list(geoms), rules.search_iterations, seed)
+        m = 2
+        while len(sheets) > fewest and m <= min(len(sheets), _RENEST_MOST) and time.perf_counter() < deadline:
+            emptiest = sorted(range(len(sheets)), key=lambda k: (used(sheets[k]), k))[:m]
+            if sum(used(sheets[k]) for k in emptiest) > (m - 1) * max(used(s) for s in sheets):
+                m += 1
+                continue
+            if progress:
+                progress(f"seed {seed}: nesting the {m} emptiest sheets again into {m - 1}")
+            again = fill([str(pl["geometry_id"]) for k in emptiest for pl in sheets[k]], 2 * rules.search_iterations,
+                         seed, most=m - 1)
+            if again:
+                sheets = [s for k, s in enumerate(sheets) if k not in emptiest] + again
+                m = 2
+            else:
+                m += 1
+        return sheets
+
     fewest = math.ceil(sum(area.values()) / sheet_area - 1e-9)
-    m = 2
-    while len(sheets) > fewest and m <= len(sheets) and time.perf_counter() < deadline:
-        emptiest = sorted(range(len(sheets)), key=lambda k: (used(sheets[k]), k))[:m]
-        if sum(used(sheets[k]) for k in emptiest) > (m - 1) * max(used(s) for s in sheets):
-            m += 1
-            continue
-        ids = [str(pl["geometry_id"]) for k in emptiest for pl in sheets[k]]
-        if progress:
-            progress(f"nesting the {m} emptiest sheets again into {m - 1}")
-        again = None
-        for seed in range(rules.seed, rules.seed + 3):
-            again = fill(ids, 2 * rules.search_iterations, seed, most=m - 1)
-            if again or time.perf_counter() >= deadline:
-                break
-        if again:
-            sheets = [s for k, s in enumerate(sheets) if k not in emptiest] + again
-            m = 2
-        else:
-            m += 1
+    best = None
+    for seed in range(rules.seed, rules.seed + _RESTARTS):
+        if best is not None and (len(best) <= fewest or time.perf_counter() >= deadline):
+            break
+        found = search(seed)
+        # fewest sheets; then the emptiest last sheet (the larger offcut); then the first seed
+        if best is None or (len(found), used(min(found, key=used))) < (len(best), used(min(best, key=used))):
+            best = found
+    sheets = best
     sheets.sort(key=lambda s: -used(s))
     placements = tuple(Placement(str(pl["geometry_id"]), k, math.degrees(pl["rotation"][0]) if pl["rotation"] else 0.0,
                                  float(pl["position"][0]), float(pl["position"][1]))  # radians out, degrees in
