@@ -453,7 +453,7 @@ def test_a_flat_rung_slides_its_ends_until_it_meets_both_rails_steeply_enough():
     import dataclasses
     from types import SimpleNamespace
 
-    from fabkernel.details.bars import steeper_ends
+    from fabkernel.details.bars import bar_ends, steeper_ends
 
     @dataclasses.dataclass(frozen=True)
     class Rung:
@@ -482,3 +482,7 @@ def test_a_flat_rung_slides_its_ends_until_it_meets_both_rails_steeply_enough():
         assert np.asarray(d) == pytest.approx(q0 + f * (q1 - q0))
     far = Rung("c", tuple(p0), (4000.0, 800.0, 0.0), ("A", "B"), ())
     assert steeper_ends(far, index, 25.0, 200.0) is None
+    # what the panels keep clear of is where the bar will be welded: slid, or as planned
+    assert bar_ends(Rung("b", tuple(p0), tuple(p1), ("A", "B"), drills), index) == (moved.p0, moved.p1)
+    steep = Rung("d", tuple(p0), (1500.0, 800.0, 0.0), ("A", "B"), ())
+    assert bar_ends(steep, index) == (steep.p0, steep.p1) and bar_ends(far, index) == (far.p0, far.p1)

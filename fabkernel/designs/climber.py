@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import tables
-from ..details.bars import BarJob, crowded, make_bar
+from ..details.bars import BarJob, bar_ends, crowded, make_bar
 from ..errors import InputError
 from ..findings import Finding
 from ..forms import Rail, grid_stations, ladder_grid, support_stations, supports
@@ -231,7 +231,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
                                                                    sleeve_top_z=sleeve_top))
         plan = progress.stage("parts: panels developed between the symmetric tubes", lambda: panel_stage.plan_panels(
             centrelines, grid_m=st.grid_m, spec=project.section("panels"), sheets=project.section("sheets"), cache=cache,
-            bars=[(j.bar.id, j.bar.p0, j.bar.p1, j.section.radius) for j in jobs], footings=footings))
+            bars=[(j.bar.id, *bar_ends(j.bar, index), j.section.radius) for j in jobs], footings=footings))
         pending_panels = workers.map_async(panel_stage.solid_job, plan.jobs())
         early = tubes + caps + [surface] + footings
         progress.stage("check: every solid valid (all but the bars)", lambda: check_parts_valid(early))

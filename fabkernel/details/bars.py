@@ -27,7 +27,7 @@ from fabkernel.parts.tube_index import TubeIndex
 from .holes import drill_part
 from .saddle import bar_between
 
-__all__ = ["BarJob", "BarResult", "bar_passage", "branch_section", "make_bar", "steeper_ends"]
+__all__ = ["BarJob", "BarResult", "bar_ends", "bar_passage", "branch_section", "make_bar", "steeper_ends"]
 
 
 @dataclass(frozen=True)
@@ -167,6 +167,24 @@ def steeper_ends(bar, index: TubeIndex, min_angle_deg: float, window_mm: float, 
     return moved, (float(slid[0][i]), float(slid[1][j]))
 
 
+def _angles(bar, index: TubeIndex) -> list[float]:
+    """The angles (deg) at which the bar meets its two rails."""
+    axis = np.subtract(bar.p1, bar.p0)
+    u = axis / np.linalg.norm(axis)
+    return [float(np.degrees(np.arccos(min(1.0, abs(float(np.dot(u, index.tangent(r, q))))))))
+            for r, q in zip(bar.rails, (bar.p0, bar.p1))]
+
+
+def bar_ends(bar, index: TubeIndex) -> tuple[tuple, tuple]:
+    """The axis ends :func:`make_bar` welds the bar at: its planned ends, or the ends slid along
+    the rails where it meets one too flat (:func:`steeper_ends`). What must keep clear of the
+    bar before it is made (the panels) reads these."""
+    if min(_angles(bar, index)) >= tables.rule_limit("bar.min_angle"):
+        return bar.p0, bar.p1
+    found = steeper_ends(bar, index, tables.rule_limit("bar.min_angle"), tables.rule_limit("bar.ends_slid"))
+    return (found[0].p0, found[0].p1) if found else (bar.p0, bar.p1)
+
+
 def _slid(job: BarJob, index: TubeIndex, split: bool, angles: list[float], min_angle: float) -> BarResult:
     """The bar made with its ends slid along the rails (:func:`steeper_ends`), with a note saying
     by how much; or the ``bar.min_angle`` finding when no slide within the window helps. The
@@ -216,8 +234,7 @@ def make_bar(job: BarJob, index: TubeIndex, *, split: bool = True, slide: bool =
         return BarResult((), (_finding("bar.min_clear", b, f"only {clear:.0f} mm between the tubes {b.rails[0]} and "
                                          f"{b.rails[1]}: weld the tubes to each other instead",
                                          measured=clear / section.od, location=mid),))
-    angles = [np.degrees(np.arccos(min(1.0, abs(float(np.dot(axis / length, index.tangent(r, q)))))))
-              for r, q in zip(b.rails, (b.p0, b.p1))]
+    angles = _angles(b, index)
     min_angle = tables.rule_limit("bar.min_angle")
     if min(angles) < min_angle:
         if slide:
