@@ -106,32 +106,33 @@ def _too_large(parts: Sequence[FlatPart], rules: SheetRules) -> None:
 
 #: the nester sees each part through a polygon of few corners that holds the true outline:
 #: the outline widened by this (mm) and simplified by nine tenths of it. A holding polygon needs
-#: no slack on the spacing, and the nester's time grows with the corners: on the panels of two
-#: recordings, 0.5 mm gives half the corners of a 0.2 mm sampling of the arcs (1125 against
-#: 2438 on 38 panels) and halves the time of a sheet
+#: no slack on the spacing, and the nester's time grows with the corners: on the second
+#: recording's 38 panels, 783 corners against 2438 for a 0.2 mm sampling of the arcs, and the
+#: first sheet's search 7.2 s against 38.5 s
 _HULL_MM = 1.0
+
+
+def _simplified(contour, widen: float) -> list[list[float]] | None:
+    """A contour widened by ``widen`` mm (narrowed where negative) and simplified by nine tenths
+    of it, as the corners of one polygon; None where nothing is left of it."""
+    from shapely.geometry import Polygon
+
+    g = Polygon(contour.sampled(0.05)).buffer(widen, quad_segs=4).simplify(0.9 * abs(widen))
+    if g.geom_type != "Polygon" or g.is_empty or g.area <= 0:
+        return None
+    return [list(map(float, c)) for c in np.asarray(g.exterior.coords)[:-1]]
 
 
 def _nest_polygon(p: FlatPart) -> list[tuple[float, float]]:
     """The outline the nester sees: a polygon of few corners that holds the true outline (see
     :data:`_HULL_MM`)."""
-    from shapely.geometry import Polygon
-
-    poly = Polygon(p.outline.sampled(0.05)).buffer(_HULL_MM, quad_segs=4).simplify(0.9 * _HULL_MM)
-    return [tuple(map(float, c)) for c in np.asarray(poly.exterior.coords)[:-1]]
+    return [tuple(c) for c in _simplified(p.outline, _HULL_MM)]
 
 
 def _nest_holes(p: FlatPart) -> list[list[list[float]]]:
     """The inner cuts the nester may put parts into, each a polygon of few corners held by the
     true cut (narrowed as the outline is widened); cuts too small for that are left out."""
-    from shapely.geometry import Polygon
-
-    out = []
-    for h in p.cuts:
-        g = Polygon(h.sampled(0.05)).buffer(-_HULL_MM, quad_segs=4).simplify(0.9 * _HULL_MM)
-        if g.geom_type == "Polygon" and not g.is_empty and g.area > 0:
-            out.append([list(map(float, c)) for c in np.asarray(g.exterior.coords)[:-1]])
-    return out
+    return [h for h in (_simplified(c, -_HULL_MM) for c in p.cuts) if h is not None]
 
 
 #: what the nester is asked to keep beyond the spacing and margin: the polygons it sees hold
