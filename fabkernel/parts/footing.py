@@ -270,12 +270,50 @@ def _poles(directions) -> list[tuple[tuple[float, float, float], tuple[float, fl
     return out + [(p, None) for p in _POLE_DIRECTIONS]
 
 
+def _round_trips(solid) -> bool:
+    """Whether ``solid`` comes back from a STEP file as itself: valid, and of the same volume
+    (to 1e-6). Written and read by OCC's STEP translators through a temporary file."""
+    import os
+    import tempfile
+
+    from OCP.IFSelect import IFSelect_ReturnStatus
+    from OCP.Message import Message, Message_Gravity
+    from OCP.STEPCAFControl import STEPCAFControl_Writer
+    from OCP.STEPControl import STEPControl_Reader, STEPControl_StepModelType
+    from OCP.TCollection import TCollection_ExtendedString
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.XCAFDoc import XCAFDoc_DocumentTool
+    from OCP.XSControl import XSControl_WorkSession
+
+    from fabkernel.model import precise_volume, shape_is_valid
+
+    for printer in Message.DefaultMessenger_s().Printers():  # no transfer statistics on stdout
+        printer.SetTraceLevel(Message_Gravity.Message_Fail)
+    doc = TDocStd_Document(TCollection_ExtendedString("XmlXCAF"))
+    XCAFDoc_DocumentTool.ShapeTool_s(doc.Main()).AddShape(solid.wrapped, False)
+    writer = STEPCAFControl_Writer(XSControl_WorkSession(), False)
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "ring.step")
+        done = IFSelect_ReturnStatus.IFSelect_RetDone
+        if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs) or writer.Write(path) != done:
+            return False
+        reader = STEPControl_Reader()
+        if reader.ReadFile(path) != done or not reader.TransferRoots():
+            return False
+        back = type(solid)(reader.OneShape())
+    v = precise_volume(solid)
+    return shape_is_valid(back) and abs(precise_volume(back) - v) <= 1e-6 * v
+
+
 def _ring(sphere, centre, radius: float, tubes, socket, who: str, directions=()):
-    """Sphere minus tubes and post socket, as a valid solid; plugs left in tube bores dropped."""
+    """Sphere minus tubes and post socket, as a valid solid; plugs left in tube bores dropped.
+    Of the spheres turned each way (:func:`_poles`), the first whose ring also comes back whole
+    from a STEP file is taken (else the first valid one: the STEP read-back tests then say so)."""
     from build123d import Plane, Solid
 
     from fabkernel.model import shape_is_valid
 
+    first = None
     for pole, seam in _poles(directions):
         plane = Plane(origin=centre, z_dir=pole) if seam is None else Plane(origin=centre, x_dir=seam, z_dir=pole)
         ball = Solid.make_sphere(radius, plane)
@@ -284,7 +322,11 @@ def _ring(sphere, centre, radius: float, tubes, socket, who: str, directions=())
             raise InputError(f"{who}: the joined tubes swallow the ring; increase ring_radius ({radius:g} mm)")
         ring = max(sols, key=lambda s: s.volume)
         if shape_is_valid(ring):
-            return checked_solid(ring, who, "ring")
+            if _round_trips(ring):
+                return checked_solid(ring, who, "ring")
+            first = first or ring
+    if first is not None:
+        return checked_solid(first, who, "ring")
     raise GeometryError(f"{who}: OCC could not cut the ring (radius {radius:g} mm) by the joined tubes; change ring_radius")
 
 

@@ -1,0 +1,39 @@
+"""A footing ring (a sphere cut by two heel tubes and the post's socket) that OCC checks as
+valid came back from the STEP file invalid and 60 % too large: its sphere face lost a hole on
+the way. The ring is kept here as it was made (BRep, gzipped); the footing now tries the next
+turn of its sphere until the ring survives a STEP round trip."""
+
+from __future__ import annotations
+
+import gzip
+from pathlib import Path
+
+DATA = Path(__file__).parent / "data" / "ring_lost_in_step.brep.gz"
+
+
+def _ring():
+    import tempfile
+
+    from build123d import Solid
+    from OCP.BRep import BRep_Builder
+    from OCP.BRepTools import BRepTools
+    from OCP.TopoDS import TopoDS_Shape
+
+    shape = TopoDS_Shape()
+    with tempfile.NamedTemporaryFile(suffix=".brep") as tmp:
+        tmp.write(gzip.decompress(DATA.read_bytes()))
+        tmp.flush()
+        assert BRepTools.Read_s(shape, tmp.name, BRep_Builder())
+    return Solid(shape)
+
+
+def test_the_round_trip_check_sees_the_lost_face():
+    from build123d import Solid
+
+    from fabkernel.model import precise_volume, shape_is_valid
+    from fabkernel.parts.footing import _round_trips
+
+    ring = _ring()
+    assert shape_is_valid(ring) and 9.7e5 < precise_volume(ring) < 9.8e5  # valid in memory
+    assert not _round_trips(ring)
+    assert _round_trips(Solid.make_sphere(50.0))
