@@ -97,3 +97,32 @@ def example_built(tmp_path_factory, example_cache, workers):
     out = tmp_path_factory.mktemp("climber") / "out"
     build = run(load_project(EXAMPLE), cache=example_cache, workers=workers)
     return build, out, write_outputs(build, out)
+
+
+@pytest.fixture(scope="session")
+def example_step(example_built):
+    """The example's STEP file read back once for the session: [(name, shape)] as read_step
+    gives them (the tests only measure them)."""
+    from fabkernel.export import read_step
+
+    _, out, _ = example_built
+    return read_step(out / "model.step")
+
+
+@pytest.fixture(scope="session")
+def example_solids(example_step):
+    """name -> Boxed (tests/_solids.py) of every solid of the example's STEP file."""
+    from build123d import Solid
+
+    from _solids import Boxed
+
+    return {name: Boxed(Solid(s.wrapped)) for name, s in example_step if type(s).__name__ == "Solid"}
+
+
+@pytest.fixture(scope="session")
+def example_shared(example_solids):
+    """(name, name) -> the volume (mm^3) two solids of the example's STEP file share, by OCC's
+    boolean, for every pair that can share any (tests/_solids.py)."""
+    from _solids import shared_volumes
+
+    return shared_volumes(example_solids)

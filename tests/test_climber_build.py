@@ -12,7 +12,6 @@ import pytest
 
 from fabkernel.cli import main
 from fabkernel.errors import FabError
-from fabkernel.export import read_step
 from fabkernel.model import precise_volume
 from fabkernel.project import project_from_dict
 
@@ -39,10 +38,10 @@ def test_all_outputs_written(built):
     assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]  # no temp folders left
 
 
-def test_step_matches_model_and_bom(built):
+def test_step_matches_model_and_bom(built, example_step):
     build, out, _ = built
     model = build.model
-    shapes = read_step(out / "model.step")
+    shapes = example_step
     solids = {name: s for name, s in shapes if type(s).__name__ == "Solid"}
     bom = json.loads((out / "bom.json").read_text())
     assert bom["solids"] == len(model.solids) == len(solids)
@@ -174,13 +173,12 @@ def test_tubes_follow_their_design_curves(built):
         assert d.max() <= tol + moved.get(name, 0.0) + 5.0  # sampled at 5 mm: chord error below that
 
 
-def test_bars_end_on_their_tubes_and_enter_none(built):
+def test_bars_end_on_their_tubes_and_enter_none(built, example_shared):
     """Every bar ends on the outside of both tubes it joins (thesis 4.2.4: welded on the main
     structure) and shares no volume with any tube: not its own (the bars are cut with short
-    pieces of the tubes' envelopes; here they meet the whole bent tubes), and not a third one
-    it would run through (such bars are left out and listed)."""
-    from build123d import Solid
-
+    pieces of the tubes' envelopes; here they meet the whole bent tubes, read back from the
+    STEP file and intersected by OCC), and not a third one it would run through (such bars are
+    left out and listed)."""
     from fabkernel.curves import dist_to_polyline
     from fabkernel.parts import section_of
 
@@ -188,10 +186,6 @@ def test_bars_end_on_their_tubes_and_enter_none(built):
     tubes = {p.id: p for p in build.model.parts if p.family == "edge_tube"}
     bars = build.model.family("grid_bar") + build.model.family("vertical_bar")
     assert bars
-
-    def boxes_meet(a, b):
-        return (a.min.X <= b.max.X and b.min.X <= a.max.X and a.min.Y <= b.max.Y and b.min.Y <= a.max.Y
-                and a.min.Z <= b.max.Z and b.min.Z <= a.max.Z)
 
     for bar in bars:
         own = [j.b for j in build.model.joints if j.a == bar.id]  # the pieces it is welded to
@@ -206,12 +200,8 @@ def test_bars_end_on_their_tubes_and_enter_none(built):
             radius = section_of(tubes[name].section, name).radius
             gap = np.abs(dist_to_polyline(corners, cl.sample()) - radius).min()
             assert gap < 0.05, (bar.id, name, gap)
-        box = bar.shape.bounding_box()
-        for name, tube in tubes.items():
-            if not boxes_meet(box, tube.shape.bounding_box()):
-                continue
-            common = Solid(bar.shape.wrapped).intersect(Solid(tube.shape.wrapped))
-            shared = sum(s.volume for s in common.solids()) if common is not None else 0.0
+        for name in tubes:
+            shared = example_shared.get((bar.id, name), example_shared.get((name, bar.id), 0.0))
             assert shared <= 1e-6 * bar.shape.volume, (bar.id, name, shared)
 
 
@@ -278,7 +268,9 @@ def test_a_rebuild_is_the_build(built, stage_cache, workers):
 
     build, _, _ = built
     project = build.project
-    changed = project.replace(structure=dataclasses.replace(project.structure, edge_radius_mm=35.0))
+    # (a short nesting search: both builds nest alike, and this test does not measure the sheets)
+    changed = project.replace(structure=dataclasses.replace(project.structure, edge_radius_mm=35.0),
+                              sheets=dataclasses.replace(project.sheets, search_iterations=3))
     warm = run(changed, cache=stage_cache, workers=workers)
     assert warm.curves is build.curves and warm.motion is build.motion  # reused, not refitted
     cold = run(changed, workers=workers)
@@ -371,19 +363,16 @@ def test_the_example_builds_the_parts_it_built_before(built):
     assert len(build.findings_of("tube.overlap")) == ref["tube_overlaps"]
 
 
-def test_every_joint_is_a_contact_in_the_step_file(built):
+def test_every_joint_is_a_contact_in_the_step_file(built, example_solids):
     """The Model's joints, measured on the solids read back from the STEP file: welded parts
     touch (OCC's distance between them under 0.05 mm), a post slides in its sleeve with the
     sliding clearance of the footing table (0.9-6 mm), plates stand on the base of the surfacing,
     a panel stands off its tube by no more than the fitting gap (its fins bridge it)."""
-    from OCP.BRepExtrema import BRepExtrema_DistShapeShape
-
+    from _solids import distance
     from fabkernel.model import GROUND
 
     build, out, _ = built
-    from build123d import Solid
-
-    solids = {name: Solid(s.wrapped) for name, s in read_step(out / "model.step") if type(s).__name__ == "Solid"}
+    solids = example_solids
     joints = build.model.joints
     assert {j.kind for j in joints} == {"weld", "slide", "bears", "bolt"}
     gap = build.project.section("panels").fitting_gap_mm
@@ -395,24 +384,26 @@ def test_every_joint_is_a_contact_in_the_step_file(built):
     base = -(surf.ewf_mm + surf.geotextile_mm + surf.gravel_mm)
     for j in joints:
         if j.b == GROUND:
-            assert solids[j.a].bounding_box().min.Z == pytest.approx(base, abs=1e-3), j
+            assert solids[j.a].solid.bounding_box().min.Z == pytest.approx(base, abs=1e-3), j
             continue
-        dist = BRepExtrema_DistShapeShape(solids[j.a].wrapped, solids[j.b].wrapped)
-        assert dist.IsDone(), j
+        # OCC's distance between the faces that come within reach of each other (farther than
+        # each bound below, the distance is infinite and fails it)
+        reach = max(build.model.part(j.a).fabrication["panel"].edge_gaps) + 2.0 if j.kind == "bolt" else 10.0
+        value = distance(solids[j.a], solids[j.b], within=reach)
         sleeve = build.model.part(j.a) if j.a.startswith("splice-") else None
         if sleeve is not None:  # plug welds bridge the sleeve's play in the bore
-            assert dist.Value() <= sleeve.quantities["play_mm"] / 2 + 0.01, (j, dist.Value())
+            assert value <= sleeve.quantities["play_mm"] / 2 + 0.01, (j, value)
         elif j.kind == "weld":
-            assert dist.Value() < 0.05, (j, dist.Value())
+            assert value < 0.05, (j, value)
         elif j.kind == "bolt":  # a panel on the fins of its tube: clear of it, within its edge's standoff
             standoff = max(build.model.part(j.a).fabrication["panel"].edge_gaps)
             assert standoff >= gap - 1e-9
-            assert 1.0 <= dist.Value() <= standoff + 1.0, (j, dist.Value(), standoff)
+            assert 1.0 <= value <= standoff + 1.0, (j, value, standoff)
         else:
-            assert 0.9 / 2 - 1e-6 <= dist.Value() <= 6.0, (j, dist.Value())
+            assert 0.9 / 2 - 1e-6 <= value <= 6.0, (j, value)
 
 
-def test_nothing_but_the_footings_goes_into_the_surfacing(built):
+def test_nothing_but_the_footings_goes_into_the_surfacing(built, example_step):
     """Measured on the STEP file by OCC's distance to the surfacing's top plane (z = 0), not by
     the build's own check: every tube and bar keeps the clearance above it, every other part
     but the footings stays above it, and every footing's sleeve top stands out of the fill."""
@@ -428,7 +419,7 @@ def test_nothing_but_the_footings_goes_into_the_surfacing(built):
     top = Face.make_rect(40000, 40000, Plane(origin=(4500, 500, 0)))
     from build123d import Solid
 
-    for name, s in read_step(out / "model.step"):
+    for name, s in example_step:
         if type(s).__name__ != "Solid":
             continue
         s = Solid(s.wrapped)

@@ -10,7 +10,6 @@ import math
 import numpy as np
 import pytest
 
-from fabkernel.export import read_step
 from fabkernel.model import precise_volume
 
 pytestmark = pytest.mark.slow
@@ -24,11 +23,11 @@ DXF_AREA_REL = 1e-3
 
 
 @pytest.fixture(scope="module")
-def panels(example_built):
+def panels(example_built, example_step):
     from build123d import Solid
 
     build, out, _ = example_built
-    solids = {n: Solid(s.wrapped) for n, s in read_step(out / "model.step") if n.startswith("panel-")}
+    solids = {n: Solid(s.wrapped) for n, s in example_step if n.startswith("panel-")}
     return build, out, solids
 
 

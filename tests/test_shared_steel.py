@@ -1,6 +1,7 @@
 """No two solids share steel: the STEP file read back, every pair of solids whose boxes touch
 intersected with OCC (BRepAlgoAPI_Common), on the example and on a build from a second
-recording of the shared data (an everyday movement, not the bundled jump)."""
+recording of the shared data (an everyday movement, not the bundled jump). Pairs whose faces'
+boxes never meet are not intersected (tests/_solids.py: they cannot share volume)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,6 @@ from pathlib import Path
 import pytest
 
 from fabkernel.export import read_step
-from fabkernel.model import precise_volume
 
 pytestmark = pytest.mark.slow
 
@@ -19,29 +19,17 @@ HDM = ROOT.parent / "shared" / "data" / "mocap" / "HDM_mm_01-02_03_120.c3d"
 SHARED_MAX_MM3 = 1.0
 
 
-def _shared(step: Path) -> list[tuple[str, str, float]]:
-    from build123d import Solid
-    from OCP.BRepAlgoAPI import BRepAlgoAPI_Common
-    from OCP.Bnd import Bnd_Box
-    from OCP.BRepBndLib import BRepBndLib
+def _shared(volumes: dict) -> list[tuple[str, str, float]]:
+    """The pairs that share more than SHARED_MAX_MM3, of ``volumes`` ((name, name) -> mm^3)."""
+    return [(a, b, round(v, 1)) for (a, b), v in volumes.items() if v > SHARED_MAX_MM3]
 
-    solids = [(name, Solid(s.wrapped)) for name, s in read_step(step) if type(s).__name__ == "Solid"]
-    # the surfacing layers are ground, not steel: the footings stand in them on purpose
-    solids = [(n, s) for n, s in solids if not n.startswith("surface")]
-    boxes = []
-    for _, s in solids:
-        b = Bnd_Box()
-        BRepBndLib.Add_s(s.wrapped, b)
-        boxes.append(b)
-    out = []
-    for i in range(len(solids)):
-        for j in range(i + 1, len(solids)):
-            if boxes[i].IsOut(boxes[j]):
-                continue
-            v = precise_volume(Solid(BRepAlgoAPI_Common(solids[i][1].wrapped, solids[j][1].wrapped).Shape()))
-            if v > SHARED_MAX_MM3:
-                out.append((solids[i][0], solids[j][0], round(v, 1)))
-    return out
+
+def _shared_in(step: Path) -> list[tuple[str, str, float]]:
+    from build123d import Solid
+
+    from _solids import Boxed, shared_volumes
+
+    return _shared(shared_volumes({name: Boxed(Solid(s.wrapped)) for name, s in read_step(step) if type(s).__name__ == "Solid"}))
 
 
 def _build(project, out: Path, workers):
@@ -54,9 +42,8 @@ def _build(project, out: Path, workers):
 
 
 @pytest.fixture(scope="module")
-def example(example_built):
-    build, out, _ = example_built
-    return build, _shared(out / "model.step")
+def example(example_built, example_shared):
+    return example_built[0], _shared(example_shared)
 
 
 def _tube(build, part_id: str) -> str:
@@ -91,7 +78,9 @@ def test_a_second_recording_shares_no_steel(tmp_path, workers):
 
     text = re.sub(r"start_s = [0-9.]+", "start_s = 10.0", text)
     text = re.sub(r"stop_s = [0-9.]+", "stop_s = 14.0", text)
+    # this test measures steel, not the nesting: a short search nests the sheets well enough
+    text = re.sub(r"search_iterations = [0-9]+", "search_iterations = 3", text)
     (tmp_path / "hdm.toml").write_text(text)
     build = _build(load_project(tmp_path / "hdm.toml"), tmp_path / "out", workers)
     assert not build.findings_of("crossing.unresolved")
-    assert _shared(tmp_path / "out" / "model.step") == []
+    assert _shared_in(tmp_path / "out" / "model.step") == []
