@@ -94,9 +94,64 @@ def test_a_crossing_no_rule_resolves_is_unresolved_with_the_reason(rule):
     res = resolve_crossings(cls, radii, gap=30.0, limit_mm=20.0, rule=rule)
     assert not res.nodes and not res.separated and len(res.unresolved) == 1
     why = res.unresolved[0][1]
-    assert ("more than the limit of 20 mm" in why) == (rule != "join")
+    # separating moves each tube 30 mm; steepening the thin one onto the thick moves it more
+    assert "more than the limit of 20 mm" in why
     assert "pulls" not in why  # the pull (15 mm) is within the limit: only the angle stops a node
-    assert ("too flat" in why) == (rule != "separate")
+    assert ("too flat" in why) == ("cannot be steepened" in why) == (rule != "separate")
+
+
+def test_a_flat_crossing_is_welded_with_the_thin_tube_turned_onto_the_thick():
+    """15 degrees is too flat for a saddle weld, and separating needs 45 mm each (limit 40):
+    the thin tube gets a bend on each side, and its arms run onto the thick tube at 26 degrees.
+    Measured on the pieces split_sweep makes: two valid pieces, each meeting the thick tube's
+    axis at 25 degrees or more on a straight longer than its cope, sharing no steel with the
+    thick tube and touching it (OCC), and nowhere farther from the thin tube as it was than
+    the limit (OCC's distance to the old wire)."""
+    from build123d import Vertex
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_Common
+    from OCP.BRepExtrema import BRepExtrema_DistShapeShape
+
+    from fabkernel.model import precise_volume, shape_is_valid
+    from fabkernel.parts.edge_tube import NodeCut, split_sweep
+    from fabkernel.parts.node import touch_window_mm
+    from fabkernel.parts.tube import sweep_tube
+
+    cls, radii = _pair(0.0, angle_deg=15.0)
+    res = resolve_crossings(cls, radii, gap=30.0, limit_mm=40.0)
+    assert not res.unresolved and not res.separated and len(res.nodes) == 1
+    (n,) = res.nodes
+    assert (n.thin, n.thick) == ("T", "K") and n.span is not None and n.angle_deg >= 25.0
+    K, T = res.centrelines["K"], res.centrelines["T"]
+    assert np.allclose(K.ips, cls["K"].ips)  # the thick tube stays
+    assert T.n_bends == cls["T"].n_bends + 4  # a bend each side, and two inside the thick tube
+    half = touch_window_mm(K, n.s_thick, T, n.s_thin, LOWER.radius + UPPER.radius) + LOWER.radius
+    cut = NodeCut(n.span[0], "K", sub_centreline(K, n.s_thick - half, n.s_thick + half), LOWER.radius, n.point, n.span[1])
+    _, pieces, solids, links, ends = split_sweep(("T", T, UPPER, 12000.0, (cut,), ()))
+    assert len(pieces) == 2 and links == ["K"] and ends == ["cap", "cap"]
+    thick = sweep_tube(K, LOWER)
+    kw = K.wire
+    for k, (piece, solid) in enumerate(zip(pieces, solids)):
+        assert shape_is_valid(solid)
+        assert precise_volume(type(solid)(BRepAlgoAPI_Common(solid.wrapped, thick.wrapped).Shape())) < 1.0
+        d = BRepExtrema_DistShapeShape(solid.wrapped, thick.wrapped)
+        d.Perform()
+        assert d.Value() < 0.05
+        w = piece.wire
+        end, tangent = (w.position_at(1.0), w.tangent_at(1.0)) if k == 0 else (w.position_at(0.0), w.tangent_at(0.0))
+        on = BRepExtrema_DistShapeShape(Vertex(end).wrapped, kw.wrapped)
+        on.Perform()
+        assert on.Value() <= LOWER.radius - UPPER.radius - 2.0 + 0.5  # its section lands on the thick tube
+        u = kw.tangent_at(kw.param_at_point(on.PointOnShape2(1)))
+        assert math.degrees(math.acos(min(1.0, abs(tangent.dot(u))))) >= 25.0 - 1e-6
+        arm = piece.straights[-1] if k == 0 else piece.straights[0]
+        angle = math.radians(n.angle_deg)
+        assert arm >= LOWER.radius / math.sin(angle) + UPPER.radius / math.tan(angle) - 1e-6  # the cope is on the straight
+        far = 0.0
+        for t in np.linspace(0.0, 1.0, 200):
+            dd = BRepExtrema_DistShapeShape(Vertex(w.position_at(t)).wrapped, cls["T"].wire.wrapped)
+            dd.Perform()
+            far = max(far, dd.Value())
+        assert far <= 40.0 + 0.1 and far == pytest.approx(n.pull_mm, abs=1.0)
 
 
 def test_bad_rules_are_refused():

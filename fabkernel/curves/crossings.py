@@ -18,10 +18,20 @@ and treats each crossing by one of two rules:
   (``d + r_thin <= r_thick``), then cut there; its two ends are saddle-cut onto the thicker
   tube (:mod:`fabkernel.parts.node`). This is the welded node a shop makes where two members
   truly cross.
+* **join, steepened** -- a saddle weld needs the members to meet at ``min_angle_deg`` or more
+  (a flatter cope is a long sliver no welder can close). Where two tubes cross flatter than
+  that and cannot be moved apart within the limit, the thin tube is turned onto the thick one:
+  on each side of the crossing a bend is put into it (or an existing bend changed) and the
+  straight after it runs onto the thick tube's axis at ``min_angle_deg`` plus
+  ``STEEP_MARGIN_DEG``. The thin tube is cut where each arm reaches that axis and the stretch
+  between (inside the thick tube) is taken out; both arms are saddle-cut onto the thick tube,
+  each on a straight at least as long as its cope and the clamp. Of the places tried for the
+  two bends, the one that moves the tube least is taken, and only within ``limit_mm``.
 
 With ``rule="auto"`` a crossing is separated when neither tube has to move more than
-``limit_mm``, else joined when the pull stays within ``limit_mm``, else it is left unresolved
-(the caller reports it as a failing finding with its place). ``"separate"`` and ``"join"`` use
+``limit_mm``, else joined when the pull stays within ``limit_mm``, else (too flat to weld)
+joined steepened when that stays within ``limit_mm``, else it is left unresolved (the caller
+reports it as a failing finding with its place). ``"separate"`` and ``"join"`` use
 one rule only. All crossings are solved together: after every round of moves the clearances of
 all tubes are measured again, so a push that brings a third tube too close is seen and resolved
 in the next round.
@@ -60,6 +70,11 @@ SEAT_MARGIN_MM = 2.0
 SAME_PLACE = 4.0
 #: arc positions closer than this (degrees of a bend) to a bend's end are cut on the straight
 _ARC_SNAP_DEG = 0.5
+#: a steepened node's arms meet the thick tube this much (degrees) steeper than the weldable angle
+STEEP_MARGIN_DEG = 1.0
+#: arc distances (mm) from a flat crossing at which a bend turning the thin tube onto the thick
+#: one is tried (besides the bends already there)
+_STEEP_REACH = (150.0, 200.0, 250.0, 300.0, 350.0, 400.0, 500.0, 600.0, 800.0, 1000.0)
 
 
 @dataclass(frozen=True)
@@ -87,6 +102,11 @@ class Node:
     point: tuple[float, float, float]  #: on the thin tube's axis, where it is cut
     distance: float  #: of the axes after the pull (mm)
     pull_mm: float  #: how far the thin tube was moved to seat (mm)
+    #: a steepened node: the thin tube's stretch (arc lengths from, to) taken out between the
+    #: two arms turned onto the thick tube; None for a node cut at ``s_thin`` alone
+    span: tuple[float, float] | None = None
+    #: the angle (degrees) at which the thin tube meets the thick one (the smaller of the arms')
+    angle_deg: float | None = None
 
 
 @dataclass(frozen=True)
@@ -316,6 +336,8 @@ class _Place:
         self.pa, self.pb = np.array(c.point_a), np.array(c.point_b)
         self.pull = 0.0  #: how far this place has pushed its tubes (mm): a node's pull, a separation's pushes
         self.why = ""
+        self.last = c  #: the crossing as last found
+        self.steep_tried = False  #: a steepened join was already tried here
 
     def matches(self, c: Crossing) -> bool:
         f = self.first
@@ -329,6 +351,7 @@ class _Place:
 
     def follow(self, c: Crossing) -> None:
         f = self.first
+        self.last = c
         self.pa, self.pb = (np.array(c.point_a), np.array(c.point_b)) if f.a == c.a else (np.array(c.point_b), np.array(c.point_a))
 
 
@@ -350,6 +373,11 @@ def _joinable(c: Crossing, cls, radii, limit: float, min_angle: float) -> str:
     return ""
 
 
+def _steepable(c: Crossing, cls, rule: str, min_angle: float) -> bool:
+    """Whether a crossing too flat to weld may be tried as a steepened join."""
+    return rule != "separate" and c.a != c.b and crossing_angle(c, cls) < min_angle
+
+
 def _choose(c: Crossing, cls, radii, rule: str, limit: float, min_angle: float) -> tuple[str, str]:
     """The rule a crossing takes when first found, or "unresolved" with the reason (a separation
     is tried when the two tubes could share its shortfall within the limit)."""
@@ -359,12 +387,187 @@ def _choose(c: Crossing, cls, radii, rule: str, limit: float, min_angle: float) 
     no_join = _joinable(c, cls, radii, limit, min_angle) if rule != "separate" else ""
     if rule in ("auto", "join") and not no_join:
         return "join", ""
+    if _steepable(c, cls, rule, min_angle):
+        return "steep", ""
     why = []
     if rule != "join":
         why.append(f"separating moves each tube {push:.0f} mm, more than the limit of {limit:g} mm")
     if no_join:
         why.append(no_join)
     return "unresolved", "; ".join(why)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / float(np.linalg.norm(v))
+
+
+def _acute(a: np.ndarray, b: np.ndarray) -> float:
+    """The acute angle (radians) between the lines of unit vectors ``a`` and ``b``."""
+    return math.acos(min(1.0, abs(float(a @ b))))
+
+
+def _steep_anchors(cl: Centreline, s: float, side: int):
+    """Where a bend that turns a tube onto another at arc ``s`` can go on one side of it (side -1
+    before, +1 after): a new bend on a straight at each of _STEEP_REACH (a clamp of straight
+    left on both sides of it) and each bend or end already there within the farthest reach.
+    Each as (point, split): the IPs kept are ips[:split] before it or ips[split:] after it."""
+    _, lay = _layout(cl)
+    out = []
+    for reach in _STEEP_REACH:
+        x = s + side * reach
+        el = next((e for e in lay if e[2] <= x <= e[3]), None)
+        if el is None or el[0] != "line" or min(x - el[2], el[3] - x) < cl.clamp:
+            continue
+        out.append((point_at(cl, x)[0], el[1] + 1))  # line k runs from ips[k] to ips[k+1]
+    pos = _ip_positions(cl)
+    for j, x in enumerate(pos):
+        if 0.5 * _STEEP_REACH[0] <= side * (x - s) <= _STEEP_REACH[-1]:
+            out.append((cl.ips[j].copy(), j if side < 0 else j + 1))
+    return out
+
+
+def _steepen(thin: Centreline, thick: Centreline, s_thin: float, s_thick: float, r_thin: float, r_thick: float,
+             *, original: Centreline, min_angle: float, limit: float):
+    """``thin`` turned onto ``thick`` at a flat crossing (the module text's steepened join):
+    (centreline, (T1, T2), angle in degrees, largest distance from ``original`` in mm), where
+    T1 and T2 are the IPs inside the thick tube that bound the stretch taken out; or the reason
+    no place for the bends works."""
+    from scipy.spatial import cKDTree
+
+    phi = math.radians(min_angle + STEEP_MARGIN_DEG)
+    sigma = 1.0 if float(point_at(thin, s_thin)[1] @ point_at(thick, s_thick)[1]) >= 0.0 else -1.0
+
+    def on_axis(p: np.ndarray, side: int) -> float | None:
+        """Arc position on the thick tube where a line from ``p`` meets its axis at phi (side -1:
+        p lies before the crossing, the line runs on along the thin tube's way)."""
+        sa = s_thick
+        for _ in range(8):
+            o, u = point_at(thick, sa)
+            w = p - (o + off)
+            f = float(w @ (sigma * u))
+            h = float(np.linalg.norm(w - f * sigma * u))
+            step = f - side * h / math.tan(phi)
+            sa += sigma * step
+            if not 0.0 < sa < thick.length:
+                return None
+            if abs(step) < 1e-3:
+                return sa
+        return None
+
+    # an arm may end off the thick tube's axis by as much as its section still lands inside the
+    # thick one (the seat), towards the side the thin tube lies on
+    seat = max(0.0, r_thick - r_thin - SEAT_MARGIN_MM)
+    o, u = point_at(thick, s_thick)
+    w = point_at(thin, s_thin)[0] - o
+    w -= float(w @ u) * u
+    off = seat * _unit(w) if np.linalg.norm(w) > 1e-6 else np.zeros(3)
+    base = original.sample()
+    tree = cKDTree(base)
+    floor = min(original.clamp, original.min_inner_straight) - 1e-6
+    best, least = None, math.inf
+    for p1, i1 in _steep_anchors(thin, s_thin, -1):
+        sa = on_axis(p1, -1)
+        if sa is None:
+            continue
+        a1, u1 = point_at(thick, sa)
+        a1 = a1 + off
+        d1 = _unit(a1 - p1)
+        for p2, i2 in _steep_anchors(thin, s_thin, +1):
+            sb = on_axis(p2, +1)
+            if sb is None or sigma * (sb - sa) <= 0.0:
+                continue
+            a2, u2 = point_at(thick, sb)
+            a2 = a2 + off
+            d2 = _unit(p2 - a2)
+            t1 = t2 = thin.clr * math.tan(0.5 * phi)
+            for _ in range(30):  # the fillets at T1, T2 start where the arms reach the axis
+                m = _unit(a2 - t2 * d2 - a1 - t1 * d1)
+                n1 = thin.clr * math.tan(0.5 * math.acos(min(1.0, max(-1.0, float(d1 @ m)))))
+                n2 = thin.clr * math.tan(0.5 * math.acos(min(1.0, max(-1.0, float(m @ d2)))))
+                done = abs(n1 - t1) + abs(n2 - t2) < 1e-6
+                t1, t2 = n1, n2
+                if done:
+                    break
+            T1, T2 = a1 + t1 * d1, a2 - t2 * d2
+            if float((T2 - T1) @ (sigma * u1)) <= t1 + t2:
+                continue  # no room between the arms for the stretch taken out
+            ips = np.vstack([thin.ips[:i1], p1, T1, T2, p2, thin.ips[i2:]])
+            try:
+                cl = thin.with_ips(ips)
+            except (GeometryError, InputError):
+                continue
+            j1 = [j for j, q in enumerate(cl.ips) if np.allclose(q, T1, atol=1e-9)]
+            j2 = [j for j, q in enumerate(cl.ips) if np.allclose(q, T2, atol=1e-9)]
+            if len(j1) != 1 or len(j2) != 1 or j2[0] != j1[0] + 1:
+                continue
+            j1, j2 = j1[0], j2[0]
+            st = np.asarray(cl.straights, float)
+            psi1, psi2 = _acute(d1, u1), _acute(d2, u2)
+            if min(psi1, psi2) < math.radians(min_angle):
+                continue
+            # each arm: a straight as long as its cope (onto the thick tube's outside) and the clamp
+            need1 = max(cl.clamp, r_thick / math.sin(psi1) + r_thin / math.tan(psi1))
+            need2 = max(cl.clamp, r_thick / math.sin(psi2) + r_thin / math.tan(psi2))
+            inner = np.delete(st[1:-1], j1 - 1) if len(st) > 2 else st[1:-1]
+            if st[j1 - 1] < need1 or st[j2] < need2 or (len(inner) and inner.min() < floor) or min(st[0], st[-1]) < -1e-6:
+                continue
+            _, lay = _layout(cl)
+            s1 = next(e[2] for e in lay if e[0] == "arc" and e[1] == j1 - 1)
+            s2 = next(e[3] for e in lay if e[0] == "arc" and e[1] == j2 - 1)
+            if np.linalg.norm(point_at(cl, s1)[0] - a1) > 0.5 or np.linalg.norm(point_at(cl, s2)[0] - a2) > 0.5:
+                continue
+            pts = cl.sample()
+            arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
+            kept = pts[(arc <= s1) | (arc >= s2)]
+            far = float(tree.query(kept)[0].max())
+            if far < least:
+                least = far
+                if far <= limit:
+                    best = (cl, (T1, T2), math.degrees(min(psi1, psi2)), far)
+    if best is not None:
+        return best
+    if math.isfinite(least):
+        return f"turning it onto the thick tube at {min_angle + STEEP_MARGIN_DEG:g} degrees moves it {least:.0f} mm, more than the limit of {limit:g} mm"
+    return "there is no room on it for the bends that would turn it onto the thick tube"
+
+
+def _span(cl: Centreline, T1: np.ndarray, T2: np.ndarray) -> tuple[float, float] | None:
+    """The arc stretch of ``cl`` between the start of its bend at IP ``T1`` and the end of its
+    bend at IP ``T2`` (a steepened node's stretch taken out)."""
+    j = [k for k, q in enumerate(cl.ips) if np.allclose(q, T1, atol=1e-9)]
+    if len(j) != 1 or j[0] + 1 >= len(cl.ips) - 1 or not np.allclose(cl.ips[j[0] + 1], T2, atol=1e-9):
+        return None
+    _, lay = _layout(cl)
+    return (next(e[2] for e in lay if e[0] == "arc" and e[1] == j[0] - 1),
+            next(e[3] for e in lay if e[0] == "arc" and e[1] == j[0]))
+
+
+def _steep_all(cls, places, original, radii, limit, min_angle) -> dict:
+    """The steepened joins of ``places`` made on ``cls`` (in place), one after another; a place
+    where none can be made becomes unresolved with the reason. Returns place -> (thin, thick,
+    T1, T2, angle, distance moved)."""
+    made = {}
+    for p in places:
+        if p.rule != "steep":
+            continue
+        c = p.last
+        ra, rb = radii[c.a], radii[c.b]
+        options = [(c.b, c.a, c.s_b, c.s_a)] if ra > rb else [(c.a, c.b, c.s_a, c.s_b)] if ra < rb else \
+            [(c.b, c.a, c.s_b, c.s_a), (c.a, c.b, c.s_a, c.s_b)]
+        tried = []
+        for thin, thick, s_thin, s_thick in options:
+            got = _steepen(cls[thin], cls[thick], s_thin, s_thick, radii[thin], radii[thick], original=original[thin],
+                           min_angle=min_angle, limit=limit)
+            tried.append((thin, thick, got))
+        ok = [t for t in tried if not isinstance(t[2], str)]
+        if not ok:
+            thin, _, why = tried[0]
+            p.rule, p.why = "unresolved", f"tube {thin} is too flat to weld and cannot be steepened: {why}"
+            continue
+        thin, thick, (cl, (T1, T2), angle, far) = min(ok, key=lambda t: t[2][3])
+        cls[thin] = cl
+        made[p] = (thin, thick, T1, T2, angle, far)
+    return made
 
 
 def _attempt(original, radii, gap, limit, rule, fade, min_angle, forced):
@@ -385,9 +588,10 @@ def _attempt(original, radii, gap, limit, rule, fade, min_angle, forced):
                 chosen = _choose(c, cls, radii, rule, limit, min_angle) if old is None else (old.rule, old.why)
                 place = _Place(chosen[0], c)
                 place.why = chosen[1]
+                place.steep_tried = old is not None and old.steep_tried
                 places.append(place)
             place.follow(c)
-            if place.rule == "unresolved":
+            if place.rule in ("unresolved", "steep"):  # a steepened join is made after the moves
                 continue
             n = _direction(c, cls)
             if place.rule == "separate":
@@ -453,28 +657,61 @@ def resolve_crossings(
     while True:
         cls, disp, places, failure = _attempt(original, radii, gap, limit_mm, rule, fade_mm, min_angle_deg, forced)
         if failure is None:
-            break
+            made = _steep_all(cls, places, original, radii, limit_mm, min_angle_deg)
+            result = _classify(places, made, cls, radii, gap, disp)
+            # a flat crossing that its separation did not clear (it slid along the tubes, or stayed
+            # short) is tried as a steepened join in a pass of its own
+            failed = {id(c) for c, _ in result.unresolved}
+            again = [p for p in places if p.rule == "separate" and id(p.first) in failed and not p.steep_tried
+                     and _steepable(p.first, original, rule, min_angle_deg)]
+            if not again:
+                return result
+            for p in again:
+                p.rule, p.steep_tried = "steep", True
+            forced = places
+            continue
         # the place that moved the failing tube most is ruled again, and the pass starts over;
         # after a few such passes, every place of that tube at once (a knot of crossings would
         # otherwise take a pass per place)
         name, why, worst = failure
         attempts += 1
         again = [worst] if attempts <= FEW_PASSES else \
-            [p for p in places if p.rule != "unresolved" and name in (p.first.a, p.first.b)]
+            [p for p in places if p.rule not in ("unresolved", "steep") and name in (p.first.a, p.first.b)]
         for p in again:
             no_join = _joinable(p.first, original, radii, limit_mm, min_angle_deg)
             if p.rule == "separate" and rule == "auto" and not no_join:
                 p.rule = "join"  # the separation ran into a limit: weld the crossing instead
+            elif p.rule == "separate" and _steepable(p.first, original, rule, min_angle_deg):
+                p.rule = "steep"  # too flat to weld as it lies: turn the thin tube onto the thick one
             else:
                 p.rule, p.why = "unresolved", f"moving tube {name}: {why}" + (f"; {no_join}" if no_join else "")
         forced = places
+
+
+def _classify(places, made, cls, radii, gap, disp) -> Resolution:
+    """What became of every place once the moves and the steepened joins are made."""
     final = _crossings(cls, radii, gap)
     separated, nodes, unresolved = [], [], []
+    moved = {n: float(np.linalg.norm(d, axis=1).max()) for n, d in disp.items() if np.any(d)}
     for p in places:
         c = p.first
         here = [x for x in final if p.matches(x)]
         if p.rule == "unresolved":
             unresolved.append((c, p.why))
+        elif p.rule == "steep":
+            thin, thick, T1, T2, angle, far = made[p]
+            span = _span(cls[thin], T1, T2)
+            if span is None:
+                unresolved.append((c, f"the steepened node on tube {thin} was undone by a later one"))
+                continue
+            mid = 0.5 * (span[0] + span[1])
+            at = point_at(cls[thin], mid)[0]
+            K = cls[thick].sample()
+            arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(K, axis=0), axis=1))]
+            k = int(np.argmin(np.linalg.norm(K - at, axis=1)))
+            nodes.append(Node(thin, thick, float(mid), float(arc[k]), tuple(map(float, at)), float(np.linalg.norm(K[k] - at)),
+                              float(far), (float(span[0]), float(span[1])), float(angle)))
+            moved[thin] = max(moved.get(thin, 0.0), float(far))
         elif p.rule == "separate":
             if here:
                 unresolved.append((c, f"still {here[0].distance:.0f} mm apart after {MAX_ROUNDS} rounds of moves"))
@@ -494,9 +731,9 @@ def resolve_crossings(
             if x.distance > seat + 2 * SEAT_TOL_MM:
                 unresolved.append((c, f"the node could not be seated: the axes stay {x.distance:.1f} mm apart"))
                 continue
-            nodes.append(Node(thin, thick, float(s_thin), float(s_thick), tuple(map(float, at)), float(x.distance), float(p.pull)))
+            nodes.append(Node(thin, thick, float(s_thin), float(s_thick), tuple(map(float, at)), float(x.distance), float(p.pull),
+                              angle_deg=crossing_angle(x, cls)))
     for x in final:  # a crossing the last round's moves made, which no round saw
         if not any(p.matches(x) for p in places):
             unresolved.append((x, f"made by the moves of the last of {MAX_ROUNDS} rounds"))
-    moved = {n: float(np.linalg.norm(d, axis=1).max()) for n, d in disp.items() if np.any(d)}
     return Resolution(cls, tuple(separated), tuple(nodes), tuple(unresolved), moved)

@@ -64,7 +64,8 @@ def _node_cuts(res: Resolution, radii: Mapping[str, float]):
         if n.thin == n.thick:  # a tube on itself: the rod stops short of the branch it cuts
             half = min(half, 0.45 * abs(n.s_thin - n.s_thick))
         rod = sub_centreline(thick, n.s_thick - half, n.s_thick + half)
-        cuts.setdefault(n.thin, []).append(NodeCut(n.s_thin, n.thick, rod, radii[n.thick], n.point))
+        s, upto = n.span if n.span is not None else (n.s_thin, None)
+        cuts.setdefault(n.thin, []).append(NodeCut(s, n.thick, rod, radii[n.thick], n.point, upto))
         places.append((n.thin, n.thick, n.point, half + radii[n.thin]))
     return cuts, places
 
@@ -78,10 +79,12 @@ def _findings(res: Resolution, spec: CrossingsSpec, centrelines, bend_tol: float
                               advice=f"the axes were {c.distance:.0f} mm apart; moved apart to {s.distance_after:.0f} mm "
                                      f"(radii plus the {spec.gap_mm:g} mm gap: {c.need:.0f} mm)"))
     for n in res.nodes:
+        how = (f"(pulled {n.pull_mm:.0f} mm to seat)" if n.span is None else
+               f"(too flat to weld as they lay: its ends are bent to meet it at {n.angle_deg:.0f} degrees, moving it up to "
+               f"{n.pull_mm:.0f} mm, and {n.span[1] - n.span[0]:.0f} mm of it inside tube-{n.thick} is left out)")
         out.append(Finding.of("crossing.joined", measured=n.pull_mm, limit=spec.limit_mm,
                               parts=(f"tube-{n.thin}", f"tube-{n.thick}"), location=n.point,
-                              advice=f"tube-{n.thin} is cut here and both ends saddle-welded onto tube-{n.thick} "
-                                     f"(pulled {n.pull_mm:.0f} mm to seat)"))
+                              advice=f"tube-{n.thin} is cut here and both ends saddle-welded onto tube-{n.thick} {how}"))
     for c, why in res.unresolved:
         out.append(Finding.of("crossing.unresolved", measured=c.distance, limit=c.need,
                               parts=(f"tube-{c.a}",) if c.a == c.b else (f"tube-{c.a}", f"tube-{c.b}"), location=c.point_a,

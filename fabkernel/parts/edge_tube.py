@@ -48,6 +48,13 @@ class NodeCut:
     rod: object  # Centreline
     radius: float
     point: tuple[float, float, float]
+    #: a steepened node: the tube resumes here (mm of arc), the stretch from ``s`` taken out
+    upto: float | None = None
+
+    @property
+    def end(self) -> float:
+        """Where the tube resumes after the node (mm of arc)."""
+        return self.s if self.upto is None else self.upto
 
 
 def split_sweep(job):
@@ -62,32 +69,33 @@ def split_sweep(job):
     from .node import cope, node_rod
 
     name, cl, sec, stock, cuts, avoid = job
-    runs, seams, rest, done = [], [], cl, 0.0
+    runs, starts, seams, rest, done = [], [], [], cl, 0.0  # the runs, and where each starts on the tube (mm)
     ends = ["cap", "cap"]
     for c in sorted(cuts, key=lambda c: c.s):
-        local = c.s - done
+        local, resume = c.s - done, c.end - done
         # an end that reaches only just past the node is swallowed by it: the tube ends there
         short = 2.0 * (c.radius + sec.od)
         if local < short:
-            before, rest = cut_at(rest, local)
+            rest = cut_at(rest, resume)[1]
             ends[0] = c
-        elif rest.length - local < short:
-            rest, _ = cut_at(rest, local)
+        elif rest.length - resume < short:
+            rest = cut_at(rest, local)[0]
             ends[1] = c
             break
         else:
-            before, rest = cut_at(rest, local)
-            runs.append(before)
+            runs.append(cut_at(rest, local)[0])
+            starts.append(done)
+            rest = cut_at(rest, resume)[1]  # a steepened node's stretch inside the thick tube is left out
             seams.append(c)
-        done = c.s
+        done = c.end
     runs.append(rest)
-    pieces, links, start = [], [], (ends[0].s if isinstance(ends[0], NodeCut) else 0.0)
-    for k, run in enumerate(runs):
+    starts.append(done)
+    pieces, links = [], []
+    for k, (run, start) in enumerate(zip(runs, starts)):
         try:
             part = split_centreline(run, stock, name=f"tube-{name}", avoid=[(a - start, b - start) for a, b in avoid])
         except InputError:  # no cut clear of the bars: cut where the stock allows (bar.on_splice reports it)
             part = split_centreline(run, stock, name=f"tube-{name}")
-        start += run.length
         if pieces:
             links.append(seams[k - 1])
         links.extend(["splice"] * (len(part) - 1))
