@@ -207,3 +207,31 @@ def precise_volume(shape, eps: float = 1e-9) -> float:
     props = GProp_GProps()
     BRepGProp.VolumeProperties_s(getattr(shape, "wrapped", shape), props, eps)
     return props.Mass()
+
+
+def write_step_document(doc, path) -> bool:
+    """Write an XCAF document (names and colours on its labels) as STEP at ``path``, with the
+    kernel's one set of writer settings (those of cadquery's exportAssembly: pcurves on, mm in
+    and out) and OCC's transfer statistics kept off stdout. True when the writer says done.
+    The STEP export and any check that a shape survives a STEP file write through this."""
+    from OCP.IFSelect import IFSelect_ReturnStatus
+    from OCP.Interface import Interface_Static
+    from OCP.Message import Message, Message_Gravity
+    from OCP.STEPCAFControl import STEPCAFControl_Writer
+    from OCP.STEPControl import STEPControl_StepModelType
+    from OCP.XSControl import XSControl_WorkSession
+
+    for printer in Message.DefaultMessenger_s().Printers():
+        printer.SetTraceLevel(Message_Gravity.Message_Fail)
+    writer = STEPCAFControl_Writer(XSControl_WorkSession(), False)
+    writer.SetColorMode(True)
+    writer.SetNameMode(True)
+    writer.SetLayerMode(True)
+    Interface_Static.SetIVal_s("write.surfacecurve.mode", 1)
+    Interface_Static.SetIVal_s("write.precision.mode", 0)
+    Interface_Static.SetIVal_s("write.stepcaf.subshapes.name", 1)
+    Interface_Static.SetCVal_s("xstep.cascade.unit", "MM")
+    Interface_Static.SetCVal_s("write.step.unit", "MM")
+    if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs):
+        return False
+    return writer.Write(str(path)) == IFSelect_ReturnStatus.IFSelect_RetDone

@@ -357,8 +357,7 @@ class _Place:
 
 def crossing_angle(c: Crossing, cls: Mapping[str, Centreline]) -> float:
     """The acute angle (degrees) between the two axes at the crossing."""
-    ta, tb = point_at(cls[c.a], c.s_a)[1], point_at(cls[c.b], c.s_b)[1]
-    return float(np.degrees(np.arccos(min(1.0, abs(float(ta @ tb))))))
+    return math.degrees(_acute(point_at(cls[c.a], c.s_a)[1], point_at(cls[c.b], c.s_b)[1]))
 
 
 def _joinable(c: Crossing, cls, radii, limit: float, min_angle: float) -> str:
@@ -437,6 +436,14 @@ def _steepen(thin: Centreline, thick: Centreline, s_thin: float, s_thick: float,
     phi = math.radians(min_angle + STEEP_MARGIN_DEG)
     sigma = 1.0 if float(point_at(thin, s_thin)[1] @ point_at(thick, s_thick)[1]) >= 0.0 else -1.0
 
+    # an arm may end off the thick tube's axis by as much as its section still lands inside the
+    # thick one (the seat), towards the side the thin tube lies on
+    seat = max(0.0, r_thick - r_thin - SEAT_MARGIN_MM)
+    o, u = point_at(thick, s_thick)
+    w = point_at(thin, s_thin)[0] - o
+    w -= float(w @ u) * u
+    off = seat * _unit(w) if np.linalg.norm(w) > 1e-6 else np.zeros(3)
+
     def on_axis(p: np.ndarray, side: int) -> float | None:
         """Arc position on the thick tube where a line from ``p`` meets its axis at phi (side -1:
         p lies before the crossing, the line runs on along the thin tube's way)."""
@@ -454,13 +461,6 @@ def _steepen(thin: Centreline, thick: Centreline, s_thin: float, s_thick: float,
                 return sa
         return None
 
-    # an arm may end off the thick tube's axis by as much as its section still lands inside the
-    # thick one (the seat), towards the side the thin tube lies on
-    seat = max(0.0, r_thick - r_thin - SEAT_MARGIN_MM)
-    o, u = point_at(thick, s_thick)
-    w = point_at(thin, s_thin)[0] - o
-    w -= float(w @ u) * u
-    off = seat * _unit(w) if np.linalg.norm(w) > 1e-6 else np.zeros(3)
     base = original.sample()
     tree = cKDTree(base)
     floor = min(original.clamp, original.min_inner_straight) - 1e-6
@@ -496,11 +496,10 @@ def _steepen(thin: Centreline, thick: Centreline, s_thin: float, s_thick: float,
                 cl = thin.with_ips(ips)
             except (GeometryError, InputError):
                 continue
-            j1 = [j for j, q in enumerate(cl.ips) if np.allclose(q, T1, atol=1e-9)]
-            j2 = [j for j, q in enumerate(cl.ips) if np.allclose(q, T2, atol=1e-9)]
-            if len(j1) != 1 or len(j2) != 1 or j2[0] != j1[0] + 1:
+            j1 = _bend_at(cl, T1, T2)
+            if j1 is None:
                 continue
-            j1, j2 = j1[0], j2[0]
+            j2 = j1 + 1
             st = np.asarray(cl.straights, float)
             psi1, psi2 = _acute(d1, u1), _acute(d2, u2)
             if min(psi1, psi2) < math.radians(min_angle):
@@ -511,9 +510,7 @@ def _steepen(thin: Centreline, thick: Centreline, s_thin: float, s_thick: float,
             inner = np.delete(st[1:-1], j1 - 1) if len(st) > 2 else st[1:-1]
             if st[j1 - 1] < need1 or st[j2] < need2 or (len(inner) and inner.min() < floor) or min(st[0], st[-1]) < -1e-6:
                 continue
-            _, lay = _layout(cl)
-            s1 = next(e[2] for e in lay if e[0] == "arc" and e[1] == j1 - 1)
-            s2 = next(e[3] for e in lay if e[0] == "arc" and e[1] == j2 - 1)
+            s1, s2 = _span(cl, T1, T2)
             if np.linalg.norm(point_at(cl, s1)[0] - a1) > 0.5 or np.linalg.norm(point_at(cl, s2)[0] - a2) > 0.5:
                 continue
             pts = cl.sample()
@@ -531,15 +528,24 @@ def _steepen(thin: Centreline, thick: Centreline, s_thin: float, s_thick: float,
     return "there is no room on it for the bends that would turn it onto the thick tube"
 
 
+def _bend_at(cl: Centreline, T1: np.ndarray, T2: np.ndarray) -> int | None:
+    """The index in ``cl.ips`` of the inner IP ``T1`` when the next IP is ``T2`` (a steepened
+    node's two bends inside the thick tube), else None."""
+    j = [k for k, q in enumerate(cl.ips) if np.allclose(q, T1, atol=1e-9)]
+    if len(j) != 1 or not 0 < j[0] < len(cl.ips) - 2 or not np.allclose(cl.ips[j[0] + 1], T2, atol=1e-9):
+        return None
+    return j[0]
+
+
 def _span(cl: Centreline, T1: np.ndarray, T2: np.ndarray) -> tuple[float, float] | None:
     """The arc stretch of ``cl`` between the start of its bend at IP ``T1`` and the end of its
     bend at IP ``T2`` (a steepened node's stretch taken out)."""
-    j = [k for k, q in enumerate(cl.ips) if np.allclose(q, T1, atol=1e-9)]
-    if len(j) != 1 or j[0] + 1 >= len(cl.ips) - 1 or not np.allclose(cl.ips[j[0] + 1], T2, atol=1e-9):
+    j = _bend_at(cl, T1, T2)
+    if j is None:
         return None
     _, lay = _layout(cl)
-    return (next(e[2] for e in lay if e[0] == "arc" and e[1] == j[0] - 1),
-            next(e[3] for e in lay if e[0] == "arc" and e[1] == j[0]))
+    return (next(e[2] for e in lay if e[0] == "arc" and e[1] == j - 1),
+            next(e[3] for e in lay if e[0] == "arc" and e[1] == j))
 
 
 def _steep_all(cls, places, original, radii, limit, min_angle) -> dict:

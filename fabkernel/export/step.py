@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 
 from ..errors import FileError, GeometryError, InputError
-from ..model import Model, Part, shape_is_valid
+from ..model import Model, Part, shape_is_valid, write_step_document
 from .atomic import atomic_path
 
 __all__ = [
@@ -115,28 +115,6 @@ def _fix_names(doc) -> None:
         it.Next()
 
 
-def _write_doc(doc, path: Path) -> bool:
-    from OCP.IFSelect import IFSelect_ReturnStatus
-    from OCP.Interface import Interface_Static
-    from OCP.STEPCAFControl import STEPCAFControl_Writer
-    from OCP.STEPControl import STEPControl_StepModelType
-    from OCP.XSControl import XSControl_WorkSession
-
-    writer = STEPCAFControl_Writer(XSControl_WorkSession(), False)
-    writer.SetColorMode(True)
-    writer.SetNameMode(True)
-    writer.SetLayerMode(True)
-    # the same settings as cadquery's exportAssembly: pcurves on, mm in and out
-    Interface_Static.SetIVal_s("write.surfacecurve.mode", 1)
-    Interface_Static.SetIVal_s("write.precision.mode", 0)
-    Interface_Static.SetIVal_s("write.stepcaf.subshapes.name", 1)
-    Interface_Static.SetCVal_s("xstep.cascade.unit", "MM")
-    Interface_Static.SetCVal_s("write.step.unit", "MM")
-    if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs):
-        return False
-    return writer.Write(str(path)) == IFSelect_ReturnStatus.IFSelect_RetDone
-
-
 def write_step(model: Model, path: str | os.PathLike, *, check: bool = True) -> Path:
     """Write ``model`` as a STEP assembly at ``path`` (atomically) and return the path. With
     ``check`` every shape is checked first; the Build writer passes False, its solids having
@@ -152,7 +130,7 @@ def write_step(model: Model, path: str | os.PathLike, *, check: bool = True) -> 
     _, doc = toCAF(assy, True)
     _fix_names(doc)
     with atomic_path(path) as tmp:
-        ok = _write_doc(doc, tmp)
+        ok = write_step_document(doc, tmp)
         if not ok or not tmp.is_file() or tmp.stat().st_size == 0:
             raise FileError(path, f"the STEP writer failed for model {model.name!r}; check the folder is writable")
     return path

@@ -272,33 +272,27 @@ def _poles(directions) -> list[tuple[tuple[float, float, float], tuple[float, fl
 
 def _round_trips(solid) -> bool:
     """Whether ``solid`` comes back from a STEP file as itself: valid, and of the same volume
-    (to 1e-6). Written and read by OCC's STEP translators through a temporary file."""
+    (to 1e-6). Written as the export writes (:func:`~fabkernel.model.write_step_document`) to a
+    temporary file and read back by OCC's STEP reader."""
     import os
     import tempfile
 
     from OCP.IFSelect import IFSelect_ReturnStatus
-    from OCP.Message import Message, Message_Gravity
-    from OCP.STEPCAFControl import STEPCAFControl_Writer
-    from OCP.STEPControl import STEPControl_Reader, STEPControl_StepModelType
+    from OCP.STEPControl import STEPControl_Reader
     from OCP.TCollection import TCollection_ExtendedString
     from OCP.TDocStd import TDocStd_Document
     from OCP.XCAFDoc import XCAFDoc_DocumentTool
-    from OCP.XSControl import XSControl_WorkSession
 
-    from fabkernel.model import precise_volume, shape_is_valid
+    from fabkernel.model import precise_volume, shape_is_valid, write_step_document
 
-    for printer in Message.DefaultMessenger_s().Printers():  # no transfer statistics on stdout
-        printer.SetTraceLevel(Message_Gravity.Message_Fail)
     doc = TDocStd_Document(TCollection_ExtendedString("XmlXCAF"))
     XCAFDoc_DocumentTool.ShapeTool_s(doc.Main()).AddShape(solid.wrapped, False)
-    writer = STEPCAFControl_Writer(XSControl_WorkSession(), False)
     with tempfile.TemporaryDirectory() as folder:
         path = os.path.join(folder, "ring.step")
-        done = IFSelect_ReturnStatus.IFSelect_RetDone
-        if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs) or writer.Write(path) != done:
+        if not write_step_document(doc, path):
             return False
         reader = STEPControl_Reader()
-        if reader.ReadFile(path) != done or not reader.TransferRoots():
+        if reader.ReadFile(path) != IFSelect_ReturnStatus.IFSelect_RetDone or not reader.TransferRoots():
             return False
         back = type(solid)(reader.OneShape())
     v = precise_volume(solid)
@@ -324,7 +318,8 @@ def _ring(sphere, centre, radius: float, tubes, socket, who: str, directions=())
         if shape_is_valid(ring):
             if _round_trips(ring):
                 return checked_solid(ring, who, "ring")
-            first = first or ring
+            if first is None:
+                first = ring
     if first is not None:
         return checked_solid(first, who, "ring")
     raise GeometryError(f"{who}: OCC could not cut the ring (radius {radius:g} mm) by the joined tubes; change ring_radius")
