@@ -22,9 +22,16 @@ def tube_overlaps(samples: Mapping[str, np.ndarray], radii: Mapping[str, float],
     tube on purpose (its pieces are coped there): an overlap of that pair within ``reach`` of
     the point is the node, not a finding."""
     names = list(samples)
-    reach = 2.0 * max(radii[n] for n in names)
+    arrays = [samples[n] for n in names]
+    need_of = {(a, b): radii[a] + radii[b] for a in names for b in names}
+    # one search per distinct sum of radii: a passage is then a connected stretch closer than
+    # that pair's own sum, and a deep overlap (a node's) cannot hide a shallower one beside it
+    clashes = []
+    for reach in sorted(set(need_of.values())):
+        clashes += [c for c in find_clashes(arrays, reach) if need_of[names[c.a], names[c.b]] == reach]
+    clashes.sort(key=lambda c: c.distance)
     out = []
-    for c in find_clashes([samples[n] for n in names], reach):
+    for c in clashes:
         a, b = names[c.a], names[c.b]
         need = radii[a] + radii[b]
         if c.distance >= need or any({a, b} == {thin, thick} and min(np.linalg.norm(np.subtract(c.point_a, at)),

@@ -226,14 +226,22 @@ def sub_centreline(cl: Centreline, s0: float, s1: float) -> Centreline:
 
 
 def _crossings(cls: Mapping[str, Centreline], radii: Mapping[str, float], gap: float) -> list[Crossing]:
+    """Every passage of two tubes (or one and itself) closer than their radii plus ``gap``.
+
+    A passage is a connected stretch of both closer than that: it is looked for with each
+    pair's own need (one search per distinct need), so that two approaches of thin tubes that
+    a thicker pair's reach would join into one are each seen (a close one, such as a node, would
+    otherwise hide a shallower one beside it from the rounds)."""
     names = list(cls)
-    reach = 2.0 * max(radii[n] for n in names) + gap
+    samples = [cls[n].sample() for n in names]
+    need_of = {(a, b): radii[a] + radii[b] + gap for a in names for b in names}
     out = []
-    for c in find_clashes([cls[n].sample() for n in names], reach):
-        a, b = names[c.a], names[c.b]
-        need = radii[a] + radii[b] + gap
-        if c.distance < need:
-            out.append(Crossing(a, b, c.s_a, c.s_b, c.point_a, c.point_b, c.distance, need))
+    for reach in sorted(set(need_of.values())):
+        for c in find_clashes(samples, reach):
+            a, b = names[c.a], names[c.b]
+            if need_of[a, b] == reach and c.distance < reach:
+                out.append(Crossing(a, b, c.s_a, c.s_b, c.point_a, c.point_b, c.distance, reach))
+    out.sort(key=lambda c: c.distance)
     return out
 
 
@@ -314,17 +322,36 @@ def _ok(cl: Centreline, original: Centreline) -> str | None:
     return None
 
 
-def _clear_near(a: Centreline, b: Centreline, at: np.ndarray, within: float) -> float:
+def _clear_near(a: Centreline, b: Centreline, at: np.ndarray, within: float, nodes=(), need: float = 0.0) -> float:
     """Closest distance (mm) of the axes of ``a`` and ``b`` within ``within`` of the point ``at``
-    (on 2 mm samples: the clear distance after a separation, for the report)."""
+    (on 2 mm samples: the clear distance after a separation, for the report). Where the two
+    are welded at a node (``nodes``: its points), the stretches of both that run into it
+    closer than ``need`` are left out: there they come together by design."""
     from scipy.spatial import cKDTree
 
     pa, pb = a.sample(), b.sample()
-    pa = pa[np.linalg.norm(pa - at, axis=1) < within]
-    pb = pb[np.linalg.norm(pb - at, axis=1) < within]
+    keep_a, keep_b = np.ones(len(pa), bool), np.ones(len(pb), bool)
+    if len(nodes):
+        da, db = cKDTree(pb).query(pa)[0], cKDTree(pa).query(pb)[0]
+        for point in nodes:
+            keep_a &= ~_run_around(da < need, int(np.argmin(np.linalg.norm(pa - point, axis=1))))
+            keep_b &= ~_run_around(db < need, int(np.argmin(np.linalg.norm(pb - point, axis=1))))
+    pa = pa[keep_a & (np.linalg.norm(pa - at, axis=1) < within)]
+    pb = pb[keep_b & (np.linalg.norm(pb - at, axis=1) < within)]
     if not len(pa) or not len(pb):
         return math.inf
     return float(cKDTree(pb).query(pa)[0].min())
+
+
+def _run_around(close: np.ndarray, k: int) -> np.ndarray:
+    """The run of True in ``close`` that holds index ``k`` (none if ``close[k]`` is False)."""
+    out = np.zeros(len(close), bool)
+    if not close[k]:
+        return out
+    lo = k - int(np.argmin(close[k::-1])) + 1 if not close[: k + 1].all() else 0
+    hi = k + int(np.argmin(close[k:])) - 1 if not close[k:].all() else len(close) - 1
+    out[lo : hi + 1] = True
+    return out
 
 
 class _Place:
@@ -699,6 +726,7 @@ def _classify(places, made, cls, radii, gap, disp) -> Resolution:
     final = _crossings(cls, radii, gap)
     separated, nodes, unresolved = [], [], []
     moved = {n: float(np.linalg.norm(d, axis=1).max()) for n, d in disp.items() if np.any(d)}
+    slid = []  # separations the last rounds did not see again: measured once the nodes are known
     for p in places:
         c = p.first
         here = [x for x in final if p.matches(x)]
@@ -722,11 +750,7 @@ def _classify(places, made, cls, radii, gap, disp) -> Resolution:
             if here:
                 unresolved.append((c, f"still {here[0].distance:.0f} mm apart after {MAX_ROUNDS} rounds of moves"))
             else:
-                clear = _clear_near(cls[c.a], cls[c.b], p.pa, SAME_PLACE * c.need)
-                if clear < c.need - 2.0 * OVERSHOOT_MM:  # it slid along the tubes, out of sight of the rounds
-                    unresolved.append((c, f"still {clear:.0f} mm apart near here after the moves"))
-                else:
-                    separated.append(Separation(c, clear))
+                slid.append(p)
         elif here:  # a node (unless the moves of other crossings took the tubes apart)
             x = here[0]
             thin, thick, seat = _seat(x, radii)
@@ -739,6 +763,15 @@ def _classify(places, made, cls, radii, gap, disp) -> Resolution:
                 continue
             nodes.append(Node(thin, thick, float(s_thin), float(s_thick), tuple(map(float, at)), float(x.distance), float(p.pull),
                               angle_deg=crossing_angle(x, cls)))
+    for p in slid:
+        # where the two tubes run into a node of theirs they come closer than the need by design
+        c = p.first
+        at_nodes = [np.asarray(n.point) for n in nodes if {n.thin, n.thick} == {c.a, c.b}]
+        clear = _clear_near(cls[c.a], cls[c.b], p.pa, SAME_PLACE * c.need, at_nodes, c.need)
+        if clear < c.need - 2.0 * OVERSHOOT_MM:  # it slid along the tubes, out of sight of the rounds
+            unresolved.append((c, f"still {clear:.0f} mm apart near here after the moves"))
+        else:
+            separated.append(Separation(c, clear))
     for x in final:  # a crossing the last round's moves made, which no round saw
         if not any(p.matches(x) for p in places):
             unresolved.append((x, f"made by the moves of the last of {MAX_ROUNDS} rounds"))
