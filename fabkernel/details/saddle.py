@@ -18,7 +18,7 @@ from typing import Sequence
 
 import numpy as np
 
-from fabkernel.errors import InputError
+from fabkernel.errors import GeometryError, InputError
 from fabkernel.parts import (
     checked_solid,
     distinct,
@@ -36,6 +36,12 @@ EXTENSION_OF_OD = 1.5
 
 #: Doublings of the extension tried before giving up.
 MAX_EXTENSION_TRIES = 4
+
+#: The saddle cut is OCC's boolean with this fuzzy tolerance (mm), far below any shop's: the
+#: exact boolean of a 21.3 mm bar and the piece of its 33.7 mm rail it ends in ran for minutes
+#: and took 24 GB before the system killed it (the example rebuilt with 35 mm edge tubes,
+#: support-upper-RWRA-RELB-2); with 1e-3 mm it takes 0.13 s.
+CUT_FUZZY_MM = 1e-3
 
 #: Generators are traced this far (mm) inside the bar's outer surface: a line exactly on the
 #: cylinder is tangent to it and has no clean intersection. The length error this makes is
@@ -110,6 +116,26 @@ def longest_generator(solid, origin, axis, radius: float) -> float:
     return float(max(lengths[i], -res.fun))
 
 
+def _cut(shape, tools):
+    """``shape`` less ``tools`` (build123d shapes), by OCC's boolean with CUT_FUZZY_MM."""
+    from build123d import Compound
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut
+    from OCP.TopTools import TopTools_ListOfShape
+
+    args, cutters = TopTools_ListOfShape(), TopTools_ListOfShape()
+    args.Append(shape.wrapped)
+    for t in tools:
+        cutters.Append(t.wrapped)
+    op = BRepAlgoAPI_Cut()
+    op.SetArguments(args)
+    op.SetTools(cutters)
+    op.SetFuzzyValue(CUT_FUZZY_MM)
+    op.Build()
+    if not op.IsDone():
+        raise GeometryError("the saddle cut failed in OCC's boolean")
+    return Compound(op.Shape())
+
+
 def bar_between(p0, p1, section, *, ends_on: tuple = (None, None)):
     """The hollow bar of ``section`` from ``p0`` to ``p1``, saddle-cut to the tubes it ends on.
 
@@ -143,7 +169,7 @@ def bar_between(p0, p1, section, *, ends_on: tuple = (None, None)):
         start, stop = a - e0 * u, b + e1_ * u
         raw = hollow_rod(tuple(start), tuple(stop), s.radius, s.inner_radius)
         tools = [t for t in ends if t is not None]
-        bar = piece_containing(raw.cut(*tools), probe, who, "bar") if tools else raw
+        bar = piece_containing(_cut(raw, tools), probe, who, "bar") if tools else raw
         lo, hi = _axial_extent(bar, a, u)
         left = [
             i
