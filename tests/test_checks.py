@@ -1,12 +1,13 @@
 """The structure checks on small models whose answers are known: a part joined to nothing, a
 chain to the ground broken in the middle, a tube longer than its stock, parts in the surfacing,
-a tube too close above it, a footing whose telescope is buried."""
+a tube too close above it, a footing whose telescope is buried, tubes that run through each
+other."""
 
 from __future__ import annotations
 
 import pytest
 
-from fabkernel.checks import ground_clearance, load_path, stock_lengths
+from fabkernel.checks import ground_clearance, load_path, stock_lengths, tube_overlaps
 from fabkernel.designs import Build, Project
 from fabkernel.model import GROUND, Joint, Model, Part
 
@@ -76,3 +77,45 @@ def test_ground_clearance_and_buried_parts():
     # the surfacing top is the design's, not always z = 0
     moved = ground_clearance(_build(parts, limits={"tube_clearance_mm": 100.0, "surfacing_top_z": -100.0}))
     assert {(f.rule, f.parts[0]) for f in moved} == {("tube.ground_clearance", "deep")}
+
+
+def test_tube_overlaps_are_the_tubes_that_share_steel():
+    """Straight tubes at known axis distances: those closer than the sum of their radii are
+    reported, once per passage, and share steel (OCC's Common of the swept tubes); those
+    farther apart are not reported and share none. A node's own overlap is not a finding."""
+    import numpy as np
+    from build123d import Solid
+
+    from fabkernel.parts.tube import sweep_tube
+
+    t = np.linspace(-1000.0, 1000.0, 401)[:, None]
+    axes = {
+        "a": np.c_[t, 0 * t, 0 * t],  # along x
+        "b": np.c_[t * np.cos(0.5), t * np.sin(0.5), 0 * t + 70.0],  # 70 mm above a (radii 62.2), at 29 degrees
+        "c": np.c_[0 * t + 400.0, t, 0 * t - 70.0],  # 70 mm under a, square to it (radii 76.1)
+        "d": np.c_[t, 0 * t + 120.0, 0 * t - 90.0],  # 20 mm under c (radii 62.2), 150 mm from a
+    }
+    radii = {"a": 38.05, "b": 24.15, "c": 38.05, "d": 24.15}
+    found = tube_overlaps(axes, radii)
+    pairs = {frozenset(f.parts) for f in found}
+    assert pairs == {frozenset(("tube-a", "tube-c")), frozenset(("tube-c", "tube-d"))}
+    assert all(f.measured < f.limit for f in found) and len(found) == len(pairs)
+
+    def solid(name):
+        P = axes[name]
+        from build123d import Edge, Vector
+
+        return Solid(sweep_tube(Edge.make_line(Vector(*P[0]), Vector(*P[-1])), od=2 * radii[name], wall=3.2).wrapped)
+
+    def shared(x, y):
+        common = solid(x).intersect(solid(y))
+        pieces = [] if common is None else (list(common) if isinstance(common, list) else [common])
+        return sum(p.volume for p in pieces)
+
+    for x, y in (("a", "c"), ("c", "d")):
+        assert shared(x, y) > 1.0, (x, y)
+    for x, y in (("a", "b"), ("a", "d"), ("b", "c")):
+        assert shared(x, y) < 1e-6, (x, y)
+    # a node of a and c at their crossing: welded there on purpose
+    node = ("c", "a", (400.0, 0.0, -35.0), 200.0)
+    assert {frozenset(f.parts) for f in tube_overlaps(axes, radii, nodes=[node])} == {frozenset(("tube-c", "tube-d"))}
