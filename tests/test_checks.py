@@ -84,7 +84,7 @@ def test_tube_overlaps_are_the_tubes_that_share_steel():
     reported, once per passage, and share steel (OCC's Common of the swept tubes); those
     farther apart are not reported and share none. A node's own overlap is not a finding."""
     import numpy as np
-    from build123d import Solid
+    from build123d import Edge, Solid, Vector
 
     from fabkernel.parts.tube import sweep_tube
 
@@ -103,8 +103,6 @@ def test_tube_overlaps_are_the_tubes_that_share_steel():
 
     def solid(name):
         P = axes[name]
-        from build123d import Edge, Vector
-
         return Solid(sweep_tube(Edge.make_line(Vector(*P[0]), Vector(*P[-1])), od=2 * radii[name], wall=3.2).wrapped)
 
     def shared(x, y):

@@ -8,7 +8,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from fabkernel.curves import find_clashes
+from fabkernel.curves import find_clashes_by_pair
 from fabkernel.findings import Finding
 
 __all__ = ["tube_overlaps"]
@@ -22,21 +22,14 @@ def tube_overlaps(samples: Mapping[str, np.ndarray], radii: Mapping[str, float],
     tube on purpose (its pieces are coped there): an overlap of that pair within ``reach`` of
     the point is the node, not a finding."""
     names = list(samples)
-    arrays = [samples[n] for n in names]
-    need_of = {(a, b): radii[a] + radii[b] for a in names for b in names}
-    # one search per distinct sum of radii: a passage is then a connected stretch closer than
-    # that pair's own sum, and a deep overlap (a node's) cannot hide a shallower one beside it
-    clashes = []
-    for reach in sorted(set(need_of.values())):
-        clashes += [c for c in find_clashes(arrays, reach) if need_of[names[c.a], names[c.b]] == reach]
-    clashes.sort(key=lambda c: c.distance)
+    r = np.array([radii[n] for n in names])
     out = []
-    for c in clashes:
+    for c in find_clashes_by_pair([samples[n] for n in names], r[:, None] + r[None, :]):
         a, b = names[c.a], names[c.b]
         need = radii[a] + radii[b]
-        if c.distance >= need or any({a, b} == {thin, thick} and min(np.linalg.norm(np.subtract(c.point_a, at)),
-                                                                      np.linalg.norm(np.subtract(c.point_b, at))) < reach
-                                     for thin, thick, at, reach in nodes):
+        if any({a, b} == {thin, thick} and min(np.linalg.norm(np.subtract(c.point_a, at)),
+                                                np.linalg.norm(np.subtract(c.point_b, at))) < reach
+               for thin, thick, at, reach in nodes):
             continue
         where = f"at s={c.s_a:.0f} and s={c.s_b:.0f} mm along it" if a == b else f"at s={c.s_a:.0f} mm on {a}, {c.s_b:.0f} mm on {b}"
         out.append(Finding.of("tube.overlap", measured=c.distance, limit=need,

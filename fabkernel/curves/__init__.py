@@ -26,6 +26,7 @@ _LAZY = {
     "biarc_chain": "biarc",
     "Clash": "clearance",
     "find_clashes": "clearance",
+    "find_clashes_by_pair": "clearance",
     "segment_distance": "clearance",
     "piece_at": "splitting",
     "rail_stations": "crossings",

@@ -292,3 +292,18 @@ def find_clashes(curves, min_distance: float, *, self_check: bool = True) -> lis
                 )
     out.sort(key=lambda c: c.distance)
     return out
+
+
+def find_clashes_by_pair(curves, need) -> list:
+    """Like :func:`find_clashes`, with each pair's own distance: ``need[i][j]`` (mm) for curves
+    i and j. One search runs per distinct distance and keeps its own pairs, so a passage is a
+    connected stretch closer than that pair's distance: a deep approach of one pair (a welded
+    node) cannot hide a shallower one of a pair with a smaller distance beside it, as one
+    search with the largest distance for all would. Closest first."""
+    need = np.asarray(need, float)
+    out = []
+    for d in sorted(set(need.ravel().tolist())):
+        out += [c for c in find_clashes(curves, d) if need[c.a, c.b] == d and c.distance < d]
+    out.sort(key=lambda c: c.distance)
+    return out
+

@@ -51,7 +51,7 @@ from fabkernel.errors import GeometryError, InputError
 
 from ._linearc_geom import _fillet
 from .bending import Centreline
-from .clearance import find_clashes
+from .clearance import find_clashes_by_pair
 
 __all__ = ["Crossing", "Node", "Resolution", "RULES", "crossing_angle", "cut_at", "point_at", "resolve_crossings", "sub_centreline"]
 
@@ -233,16 +233,10 @@ def _crossings(cls: Mapping[str, Centreline], radii: Mapping[str, float], gap: f
     a thicker pair's reach would join into one are each seen (a close one, such as a node, would
     otherwise hide a shallower one beside it from the rounds)."""
     names = list(cls)
-    samples = [cls[n].sample() for n in names]
-    need_of = {(a, b): radii[a] + radii[b] + gap for a in names for b in names}
-    out = []
-    for reach in sorted(set(need_of.values())):
-        for c in find_clashes(samples, reach):
-            a, b = names[c.a], names[c.b]
-            if need_of[a, b] == reach and c.distance < reach:
-                out.append(Crossing(a, b, c.s_a, c.s_b, c.point_a, c.point_b, c.distance, reach))
-    out.sort(key=lambda c: c.distance)
-    return out
+    r = np.array([radii[n] for n in names])
+    need = r[:, None] + r[None, :] + gap
+    return [Crossing(names[c.a], names[c.b], c.s_a, c.s_b, c.point_a, c.point_b, c.distance, float(need[c.a, c.b]))
+            for c in find_clashes_by_pair([cls[n].sample() for n in names], need)]
 
 
 def _weights(positions: np.ndarray, s: float, fade: float, rigid: np.ndarray) -> np.ndarray:
