@@ -193,3 +193,42 @@ def test_node_pieces_are_coped_onto_the_thick_tube():
     whole = sum(precise_volume(sweep_tube(p, UPPER)) for p in pieces)
     lost = whole - sum(precise_volume(s) for s in solids)
     assert 0.0 < lost < UPPER.area_mm2 * 2 * LOWER.od / math.sin(math.radians(60.0))
+
+
+def test_a_smaller_hold_is_taken_where_the_limit_resolves_less(monkeypatch):
+    """The greedy rounds are not monotone in the limit: resolve_crossings tries the limit first,
+    then smaller holds down to half of it, and takes the first hold that resolves every crossing
+    (else the one leaving fewest unresolved). Here the rounds are replaced by a stand-in whose
+    outcome depends on the hold only, so the choice is what is measured."""
+    from fabkernel.curves import crossings as X
+
+    cls, radii = _pair(70.0)
+    seen = []
+
+    def rounds(unresolved_at):
+        def fake(original, radii, gap, limit, rule, fade, min_angle):
+            seen.append(limit)
+            left = tuple((None, f"left at {limit:g}") for _ in range(unresolved_at(limit)))
+            return X.Resolution(dict(original), (), (), left, {"T": 0.9 * limit})
+        return fake
+
+    # only holds between 45 and 50 mm resolve everything; the largest such is taken, the rest not tried
+    monkeypatch.setattr(X, "_resolve", rounds(lambda h: 0 if 45.0 <= h <= 50.0 else 2))
+    res = resolve_crossings(cls, radii, gap=30.0, limit_mm=76.0)
+    holds = [76.0 * (1 - 0.5 * k / X.HOLD_STEPS) for k in range(X.HOLD_STEPS + 1)]
+    assert seen == [h for h in holds if h >= 45.0][: len(seen)] and seen[0] == 76.0
+    assert not res.unresolved and res.held_mm == max(h for h in holds if 45.0 <= h <= 50.0)
+    assert res.moved_mm["T"] <= res.held_mm
+    # nothing resolves all: every hold down to half the limit is tried, the fewest left is taken
+    seen.clear()
+    monkeypatch.setattr(X, "_resolve", rounds(lambda h: 1 if h < 60.0 else 3))
+    res = X.resolve_crossings(cls, radii, gap=30.0, limit_mm=76.0, map_fn=lambda fn, xs, context: [fn(x, context) for x in xs],
+                              batch=2)
+    assert sorted(seen, reverse=True) == holds and min(seen) == 38.0
+    assert len(res.unresolved) == 1 and res.held_mm == max(h for h in holds if h < 60.0)
+
+
+def test_the_limit_is_the_hold_when_it_resolves():
+    cls, radii = _pair(70.0)
+    res = resolve_crossings(cls, radii, gap=30.0, limit_mm=40.0, fade_mm=800.0)
+    assert not res.unresolved and res.held_mm == 40.0

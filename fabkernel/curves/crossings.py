@@ -41,9 +41,10 @@ Arc lengths are measured along each centreline from its start (mm).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -60,6 +61,8 @@ RULES = ("auto", "separate", "join")
 MAX_ROUNDS = 12
 #: passes that re-rule one place each before a failing tube has all its places re-ruled at once
 FEW_PASSES = 8
+#: holds tried below the limit while crossings stay unresolved, in equal steps down to half of it
+HOLD_STEPS = 8
 #: a separated crossing is pushed this much (mm) past its need, so float noise cannot leave it short
 OVERSHOOT_MM = 0.5
 #: a joined crossing is seated when its axes are at most this much (mm) farther apart than the seat allows
@@ -125,6 +128,8 @@ class Resolution:
     unresolved: tuple[tuple[Crossing, str], ...]  #: each with the reason
     #: per tube, the largest distance (mm) any of its IPs was moved
     moved_mm: dict[str, float] = field(default_factory=dict)
+    #: the moves were held within this (mm): the limit, or a smaller hold that resolved more
+    held_mm: float = math.inf
 
 
 # --- arc-length geometry of a line-arc centreline ------------------------------------------
@@ -665,6 +670,8 @@ def resolve_crossings(
     rule: str = "auto",
     fade_mm: float = 1500.0,
     min_angle_deg: float = 25.0,
+    map_fn: Callable | None = None,
+    batch: int = 1,
 ) -> Resolution:
     """Every crossing of ``centrelines`` (name -> bent centreline; ``radii`` name -> outside
     radius, mm) resolved by ``rule`` (see the module text). Returns the moved centrelines, what
@@ -672,13 +679,44 @@ def resolve_crossings(
 
     A pass whose move cannot be made (past the limit, or not bendable) is started again from the
     original centrelines with the crossings of that tube re-ruled: under ``"auto"`` a separation
-    becomes a node where the pull allows, otherwise the crossing stays unresolved."""
+    becomes a node where the pull allows, otherwise the crossing stays unresolved.
+
+    The rounds are greedy, so a larger limit is not always better: it lets an early push go
+    farther and make a crossing elsewhere. So the moves are first held within ``limit_mm``, and
+    while crossings stay unresolved, within holds of ``HOLD_STEPS`` smaller shares of it down to
+    half; the first hold that resolves everything is taken, else the one that leaves fewest
+    unresolved (then fewest nodes, then the largest hold). Any resolution found within a smaller
+    limit is thus one a larger limit finds too. ``map_fn(fn, holds, context=...)`` (a
+    :class:`fabkernel.parallel.Workers` map) tries ``batch`` holds at a time."""
     if rule not in RULES:
         raise InputError(f"crossing rule {rule!r}: choose one of {', '.join(RULES)}")
     for label, v in (("gap", gap), ("limit_mm", limit_mm), ("fade_mm", fade_mm)):
         if not math.isfinite(v) or v < 0 or (label == "fade_mm" and v == 0):
             raise InputError(f"resolve_crossings: {label} = {v!r}; give a finite distance in mm")
-    original = dict(centrelines)
+    context = (dict(centrelines), dict(radii), gap, rule, fade_mm, min_angle_deg)
+    holds = [limit_mm * (1.0 - 0.5 * k / HOLD_STEPS) for k in range(HOLD_STEPS + 1)]
+    tried: list[Resolution] = []
+    # the limit alone first (it mostly resolves everything), then ``batch`` smaller holds at a time
+    chunks = [holds[:1]] + [holds[k:k + max(1, batch)] for k in range(1, len(holds), max(1, batch))]
+    for chunk in chunks:
+        tried += map_fn(_held, chunk, context=context) if map_fn is not None and len(chunk) > 1 else \
+            [_held(h, context) for h in chunk]
+        done = next((r for r in tried if not r.unresolved), None)
+        if done is not None:
+            return done
+        if limit_mm == 0:  # every hold is the same
+            break
+    return min(tried, key=lambda r: (len(r.unresolved), len(r.nodes), -r.held_mm))
+
+
+def _held(hold: float, context) -> Resolution:
+    """:func:`_resolve` with every move held within ``hold`` mm (a worker's item)."""
+    original, radii, gap, rule, fade, min_angle = context
+    return dataclasses.replace(_resolve(original, radii, gap, hold, rule, fade, min_angle), held_mm=float(hold))
+
+
+def _resolve(original, radii, gap, limit_mm, rule, fade_mm, min_angle_deg) -> Resolution:
+    """The greedy passes of rounds, every move within ``limit_mm``."""
     forced: list[_Place] = []
     attempts = 0
     while True:

@@ -72,6 +72,9 @@ def _node_cuts(res: Resolution, radii: Mapping[str, float]):
 
 def _findings(res: Resolution, spec: CrossingsSpec, centrelines, bend_tol: float) -> list[Finding]:
     out = []
+    # a smaller hold than the limit was taken where it resolved more (curves.crossings.resolve_crossings)
+    held = (f" (every move was held within {res.held_mm:.0f} mm, which resolved more crossings than moves up to the "
+            f"limit of {spec.limit_mm:g} mm did)" if res.held_mm < spec.limit_mm else "")
     for s in res.separated:
         c = s.crossing
         out.append(Finding.of("crossing.separated", measured=s.distance_after, limit=c.need,
@@ -88,12 +91,12 @@ def _findings(res: Resolution, spec: CrossingsSpec, centrelines, bend_tol: float
     for c, why in res.unresolved:
         out.append(Finding.of("crossing.unresolved", measured=c.distance, limit=c.need,
                               parts=(f"tube-{c.a}",) if c.a == c.b else (f"tube-{c.a}", f"tube-{c.b}"), location=c.point_a,
-                              advice=f"{why}; raise [crossings] limit_mm, change the rule, or move the path"))
+                              advice=f"{why}{held}; raise [crossings] limit_mm, change the rule, or move the path"))
     for name, moved in sorted(res.moved_mm.items()):
         dev = centrelines[name].deviation
         out.append(Finding.of("tube.moved", measured=moved, limit=spec.limit_mm, parts=(f"tube-{name}",),
                               advice=f"the bent line moved up to {moved:.0f} mm to clear its crossings; the tube lies "
-                                     f"up to {dev.max:.0f} mm from its design curve (bending tolerance {bend_tol:g} mm)"))
+                                     f"up to {dev.max:.0f} mm from its design curve (bending tolerance {bend_tol:g} mm){held}"))
     return out
 
 
@@ -112,7 +115,8 @@ def tube_stage(curves, sections: Mapping[str, tables.CHS], *, bend_tol: float, s
     radii = {name: sections[name].radius for name in curves}
     rkey = ("crossings", tuple(bends[n] for n in curves), spec)
     res = cache.get(rkey, lambda: resolve_crossings(bent, radii, gap=spec.gap_mm, limit_mm=spec.limit_mm,
-                                                      rule=spec.rule, fade_mm=spec.fade_mm, min_angle_deg=tables.rule_limit("bar.min_angle")))[0]
+                                                      rule=spec.rule, fade_mm=spec.fade_mm, min_angle_deg=tables.rule_limit("bar.min_angle"),
+                                                      map_fn=workers.map, batch=workers.n))[0]
     cls = dict(res.centrelines)
     for name in res.moved_mm:  # a moved tube's deviation from its design curve, measured again
         cls[name] = dataclasses.replace(cls[name], deviation=measure_deviation(design_points(curves[name].edge), cls[name]))
