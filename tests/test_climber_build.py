@@ -115,9 +115,9 @@ def test_counts_follow_the_design_rules(built):
             assert f.measured < f.limit == 25.0
         elif f.rule == "bar.min_clear":
             assert f.measured < f.limit == 2.0
-    # the example's limbs cross each other's grids: of 60 planned bars 28 are made (30 parts:
-    # 23 split at a tube they cross, 10 halves made); both grids and both sides keep bars
-    assert made >= planned / 4
+    # a welder's bars: at least 90 % of those planned are made (whole, or as split halves), and
+    # both grids and both sides keep bars
+    assert planned - m.meta["omitted_bars"] >= 0.9 * planned
     for prefix in ("grid-lower", "grid-upper", "support-lower", "support-upper"):
         assert any(p.id.startswith(prefix) for p in m.family("grid_bar") + m.family("vertical_bar")), prefix
 
@@ -205,31 +205,21 @@ def test_bars_end_on_their_tubes_and_enter_none(built, example_shared):
             assert shared <= 1e-6 * bar.shape.volume, (bar.id, name, shared)
 
 
-def test_tube_clashes_are_real_overlaps(built):
-    """Every reported overlap of two edge tubes is one in the solids (they share volume), and
-    tubes whose axes stay farther apart than their radii are not reported."""
-    from build123d import Solid
-
+def test_no_edge_tubes_run_through_each_other(built):
+    """The example's crossings are all resolved: no tube overlap is reported, the model counts
+    none, and every pair of edge tubes (but a node's own) keeps its axes at least the sum of
+    the radii apart (what the check reports on constructed tubes: tests/test_checks.py)."""
     build, _, _ = built
-    tubes = {p.id: p for p in build.model.family("edge_tube")}
-    reported = set()
-    overlaps = build.findings_of("tube.overlap")
-    for k, f in enumerate(overlaps):
-        a, b = (f.parts * 2)[:2]
-        reported.add(frozenset((tubes[a].fabrication["tube"], tubes[b].fabrication["tube"])))
-        assert f.measured < f.limit  # axes closer than the sum of the radii
-        if a != b and k < 4:  # the closest few: a boolean of two whole bent tubes is slow
-            common = Solid(tubes[a].shape.wrapped).intersect(Solid(tubes[b].shape.wrapped))
-            pieces = [] if common is None else (list(common) if isinstance(common, list) else [common])
-            assert sum(x.volume for x in pieces) > 1.0, f
-    assert build.model.meta["tube_overlaps"] == len(overlaps) > 0
+    assert not build.findings_of("tube.overlap")
+    assert build.model.meta["tube_overlaps"] == 0
+    welded = {frozenset(p.removeprefix("tube-") for p in f.parts) for f in build.findings_of("crossing.joined")}
     # pairs never reported: their sampled axes stay at least the sum of the radii apart
     from scipy.spatial import cKDTree
 
     names = sorted(build.centrelines)
     for i, a in enumerate(names):
         for b in names[i + 1:]:
-            if frozenset((a, b)) in reported:
+            if frozenset((a, b)) in welded:
                 continue
             ra = build.pieces[a][1][0].od / 2
             rb = build.pieces[b][1][0].od / 2

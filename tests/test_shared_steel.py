@@ -60,9 +60,6 @@ def test_what_shares_steel_is_a_crossing_the_build_reports(example):
         assert {_tube(build, a), _tube(build, b)} in unresolved, (a, b)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 10: two flat crossings of the example (the heels at 15 degrees, a wrist on the "
-                                       "waist at 17) need more than the 40 mm limit to separate, and turning the thinner "
-                                       "tube onto the other to weld it moves it 59 and 66 mm")
 def test_the_example_shares_no_steel(example):
     build, shared = example
     assert not build.findings_of("crossing.unresolved")
