@@ -54,7 +54,8 @@ def test_every_pair_has_panels_and_every_stretch_without_one_is_located(panels):
                                                       ("LSHO", "RSHO"), ("LFHD", "RFHD")}
     for f in build.findings_of("panel.rails_close"):
         assert f.location is not None and f.measured < f.limit
-    # the heels cross twice unresolved, so their strip has stretches without a panel
+    # the heels step past each other (their crossings moved apart to the gap), so their strip has
+    # stretches too narrow for a panel
     assert any("LHEE" in f.parts[0] for f in build.findings_of("panel.rails_close"))
 
 
