@@ -306,4 +306,3 @@ def find_clashes_by_pair(curves, need) -> list:
         out += [c for c in find_clashes(curves, d) if need[c.a, c.b] == d and c.distance < d]
     out.sort(key=lambda c: c.distance)
     return out
-

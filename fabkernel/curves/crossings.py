@@ -694,18 +694,17 @@ def resolve_crossings(
         if not math.isfinite(v) or v < 0 or (label == "fade_mm" and v == 0):
             raise InputError(f"resolve_crossings: {label} = {v!r}; give a finite distance in mm")
     context = (dict(centrelines), dict(radii), gap, rule, fade_mm, min_angle_deg)
-    holds = [limit_mm * (1.0 - 0.5 * k / HOLD_STEPS) for k in range(HOLD_STEPS + 1)]
+    run = map_fn or (lambda fn, items, context: [fn(x, context) for x in items])
+    # the limit alone first (it mostly resolves everything), then ``batch`` smaller holds at a
+    # time (a limit of 0 has no smaller ones)
+    smaller = [limit_mm * (1.0 - 0.5 * k / HOLD_STEPS) for k in range(1, HOLD_STEPS + 1)] if limit_mm > 0 else []
+    step = max(1, batch)
     tried: list[Resolution] = []
-    # the limit alone first (it mostly resolves everything), then ``batch`` smaller holds at a time
-    chunks = [holds[:1]] + [holds[k:k + max(1, batch)] for k in range(1, len(holds), max(1, batch))]
-    for chunk in chunks:
-        tried += map_fn(_held, chunk, context=context) if map_fn is not None and len(chunk) > 1 else \
-            [_held(h, context) for h in chunk]
+    for chunk in [[limit_mm]] + [smaller[k:k + step] for k in range(0, len(smaller), step)]:
+        tried += run(_held, chunk, context=context)
         done = next((r for r in tried if not r.unresolved), None)
         if done is not None:
             return done
-        if limit_mm == 0:  # every hold is the same
-            break
     return min(tried, key=lambda r: (len(r.unresolved), len(r.nodes), -r.held_mm))
 
 
