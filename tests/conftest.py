@@ -8,7 +8,31 @@ import os
 import sys
 from pathlib import Path
 
-import pytest
+
+def _pin_float_kernels() -> None:
+    """Pin the x86 vector kernels that numpy and OpenBLAS pick at run time to the AVX2 ones
+    (most x86 machines since 2013 have them), so that the stored references, compared to
+    1e-9 (tests/data/climber_summary.json), are met on any such machine: on an AVX-512 machine
+    the other kernels round differently, and the example's deviations, lengths and volumes
+    move by 1e-10 to 1e-7 relative (panel areas by up to 6e-5, where an edge widened to
+    clear its tube stops on a threshold). Must run before numpy is first imported (a process
+    the tests spawn inherits the pin and may import this module after numpy); the build
+    itself keeps whatever kernels the machine offers."""
+    try:
+        flags = Path("/proc/cpuinfo").read_text().split()
+    except OSError:
+        return
+    if "avx2" in flags and "fma" in flags:
+        if "numpy" in sys.modules and "OPENBLAS_CORETYPE" not in os.environ:
+            raise RuntimeError("tests/conftest.py must pin the float kernels before numpy is imported")
+        os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
+        if "avx512f" in flags:
+            os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", "X86_V4 AVX512_ICL AVX512_SPR")
+
+
+_pin_float_kernels()
+
+import pytest  # noqa: E402
 
 
 def mocap_dir() -> Path:
