@@ -213,7 +213,8 @@ def write_step_document(doc, path) -> bool:
     """Write an XCAF document (names and colours on its labels) as STEP at ``path``, with the
     kernel's one set of writer settings (those of cadquery's exportAssembly: pcurves on, mm in
     and out) and OCC's transfer statistics kept off stdout. True when the writer says done.
-    The STEP export and any check that a shape survives a STEP file write through this."""
+    The STEP export and any check that a shape survives a STEP file write (:func:`round_trips`)
+    go through this."""
     from OCP.IFSelect import IFSelect_ReturnStatus
     from OCP.Interface import Interface_Static
     from OCP.Message import Message, Message_Gravity
@@ -235,3 +236,46 @@ def write_step_document(doc, path) -> bool:
     if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs):
         return False
     return writer.Write(str(path)) == IFSelect_ReturnStatus.IFSelect_RetDone
+
+
+def round_trips(shape, *, rel: float = 1e-6, eps: float | None = 1e-9) -> bool:
+    """Whether ``shape`` (a solid) comes back from a STEP file as itself: valid, and of the same
+    volume (to ``rel``; a solid read back inside out has it negative), integrated to ``eps``
+    (:func:`precise_volume`; None: OCC's default integration, exact on plane faces and many
+    times faster on a faceted sheet, to be compared only to a coarser ``rel``). Written as the export
+    writes (:func:`write_step_document`) to a temporary file and read back by OCC's STEP reader,
+    as a receiving CAD built on OCC reads it: a solid can pass BRepCheck and still be turned
+    inside out by the reader's orientation fix (seen: footing rings cut at a sphere's pole,
+    faceted panels whose classification from infinity came out wrong on reading)."""
+    import os
+    import tempfile
+
+    from OCP.IFSelect import IFSelect_ReturnStatus
+    from OCP.STEPControl import STEPControl_Reader
+    from OCP.TCollection import TCollection_ExtendedString
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.XCAFDoc import XCAFDoc_DocumentTool
+
+    wrapped = getattr(shape, "wrapped", shape)
+    doc = TDocStd_Document(TCollection_ExtendedString("XmlXCAF"))
+    XCAFDoc_DocumentTool.ShapeTool_s(doc.Main()).AddShape(wrapped, False)
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "shape.step")
+        if not write_step_document(doc, path):
+            return False
+        reader = STEPControl_Reader()
+        if reader.ReadFile(path) != IFSelect_ReturnStatus.IFSelect_RetDone or not reader.TransferRoots():
+            return False
+        back = reader.OneShape()
+    def volume(s) -> float:
+        if eps is not None:
+            return precise_volume(s, eps)
+        from OCP.BRepGProp import BRepGProp
+        from OCP.GProp import GProp_GProps
+
+        props = GProp_GProps()
+        BRepGProp.VolumeProperties_s(s, props)
+        return props.Mass()
+
+    v = volume(wrapped)
+    return shape_is_valid(back) and abs(volume(back) - v) <= rel * abs(v)

@@ -33,7 +33,7 @@ from typing import Sequence
 from fabkernel.datafiles import package_csv
 from fabkernel import tables
 from fabkernel.errors import GeometryError, InputError
-from fabkernel.model import GROUND, Joint, Part
+from fabkernel.model import GROUND, Joint, Part, round_trips
 
 from . import (
     ZERO_VOLUME_FRACTION,
@@ -270,35 +270,6 @@ def _poles(directions) -> list[tuple[tuple[float, float, float], tuple[float, fl
     return out + [(p, None) for p in _POLE_DIRECTIONS]
 
 
-def _round_trips(solid) -> bool:
-    """Whether ``solid`` comes back from a STEP file as itself: valid, and of the same volume
-    (to 1e-6). Written as the export writes (:func:`~fabkernel.model.write_step_document`) to a
-    temporary file and read back by OCC's STEP reader."""
-    import os
-    import tempfile
-
-    from OCP.IFSelect import IFSelect_ReturnStatus
-    from OCP.STEPControl import STEPControl_Reader
-    from OCP.TCollection import TCollection_ExtendedString
-    from OCP.TDocStd import TDocStd_Document
-    from OCP.XCAFDoc import XCAFDoc_DocumentTool
-
-    from fabkernel.model import precise_volume, shape_is_valid, write_step_document
-
-    doc = TDocStd_Document(TCollection_ExtendedString("XmlXCAF"))
-    XCAFDoc_DocumentTool.ShapeTool_s(doc.Main()).AddShape(solid.wrapped, False)
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, "ring.step")
-        if not write_step_document(doc, path):
-            return False
-        reader = STEPControl_Reader()
-        if reader.ReadFile(path) != IFSelect_ReturnStatus.IFSelect_RetDone or not reader.TransferRoots():
-            return False
-        back = type(solid)(reader.OneShape())
-    v = precise_volume(solid)
-    return shape_is_valid(back) and abs(precise_volume(back) - v) <= 1e-6 * v
-
-
 def _ring(sphere, centre, radius: float, tubes, socket, who: str, directions=()):
     """Sphere minus tubes and post socket, as a valid solid; plugs left in tube bores dropped.
     Of the spheres turned each way (:func:`_poles`), the first whose ring also comes back whole
@@ -316,7 +287,7 @@ def _ring(sphere, centre, radius: float, tubes, socket, who: str, directions=())
             raise InputError(f"{who}: the joined tubes swallow the ring; increase ring_radius ({radius:g} mm)")
         ring = max(sols, key=lambda s: s.volume)
         if shape_is_valid(ring):
-            if _round_trips(ring):
+            if round_trips(ring):
                 return checked_solid(ring, who, "ring")
             if first is None:
                 first = ring

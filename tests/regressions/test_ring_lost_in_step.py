@@ -30,10 +30,9 @@ def _ring():
 def test_the_round_trip_check_sees_the_lost_face():
     from build123d import Solid
 
-    from fabkernel.model import precise_volume, shape_is_valid
-    from fabkernel.parts.footing import _round_trips
+    from fabkernel.model import precise_volume, round_trips, shape_is_valid
 
     ring = _ring()
     assert shape_is_valid(ring) and 9.7e5 < precise_volume(ring) < 9.8e5  # valid in memory
-    assert not _round_trips(ring)
-    assert _round_trips(Solid.make_sphere(50.0))
+    assert not round_trips(ring)
+    assert round_trips(Solid.make_sphere(50.0))
