@@ -92,6 +92,9 @@ class Panel:
     edge_gaps: tuple[float, float] = (0.0, 0.0)
     #: the outside radii of the two tubes it is fixed to
     tube_radii: tuple[float, float] = (0.0, 0.0)
+    #: the opening to the next panel at each end on the outside of the strip's fold there (mm;
+    #: the joint gap where the strip is flat, 0 at an end that is no joint)
+    joint_openings: tuple[float, float] = (0.0, 0.0)
 
     @property
     def triangles(self) -> tuple[int, int]:
@@ -187,15 +190,19 @@ def _rail_lines(strip: Strip, k0: int, k1: int):
     return LineString(la), LineString(lb)
 
 
-def _region(strip: Strip, k0: int, k1: int, ra: float, rb: float, rules: PanelRules, first: bool, last: bool):
+def _region(strip: Strip, k0: int, k1: int, ra: float, rb: float, rules: PanelRules, first: bool, last: bool,
+            extra: tuple[float, float] = (0.0, 0.0)):
+    """The development between rulings k0 and k1 less the bands along the rails, its ends
+    the fitting gap (at the strip's ends) or half the joint gap off the rulings, plus
+    ``extra`` (mm) at each end where the strip folds at a joint (:func:`_joint_shift`)."""
     piece = _piece_polygon(strip, k0, k1)
     la, lb = _rail_lines(strip, k0, k1)
     region = piece.difference(la.buffer(ra, quad_segs=32)).difference(lb.buffer(rb, quad_segs=32))
     size = 1e5
     p0, q0 = _ruling_line(strip, k0)
     p1, q1 = _ruling_line(strip, k1)
-    end0 = rules.fitting_gap_mm if first else rules.joint_gap_mm / 2.0
-    end1 = rules.fitting_gap_mm if last else rules.joint_gap_mm / 2.0
+    end0 = (rules.fitting_gap_mm if first else rules.joint_gap_mm / 2.0) + extra[0]
+    end1 = (rules.fitting_gap_mm if last else rules.joint_gap_mm / 2.0) + extra[1]
     region = region.intersection(_halfplane(p0, q0, end0, True, size)).intersection(_halfplane(p1, q1, end1, False, size))
     return region, la, lb
 
@@ -272,6 +279,120 @@ def _clearance_short(strip: Strip, poly, radii: tuple[float, float], tubes: tupl
     return out[0], out[1]
 
 
+#: where the strip folds at a joint, the two panels' ends move apart (each by the same extra
+#: distance, found by bisection to this) until neither sheet's corners come within the joint
+#: gap, less twice this, of the other sheet on the inside of the fold
+JOINT_RESOLUTION_MM = 0.25
+#: the most either end moves for it (mm): only a strip folding back on itself needs more, and
+#: its panels fail on twist long before (the opening reported is then over 128 mm)
+JOINT_MAX_SHIFT_MM = 64.0
+#: rulings on either side of a joint that its check looks at
+JOINT_WINDOW = 30
+
+
+def _end_edge(strip: Strip, region, within: tuple[int, int], k: int, offset: float, half_t: float):
+    """The cut edge of ``region`` (development) that runs ``offset`` off ruling k, as points
+    about 2 mm apart carried onto the strip and moved half the thickness to either side of it:
+    (top (P,3), bottom (P,3), each point's place along the ruling (P,), mm)."""
+    import shapely
+
+    pts = shapely.get_coordinates(shapely.segmentize(region.boundary, 2.0))
+    p, q = _ruling_line(strip, k)
+    e = (q - p) / max(np.linalg.norm(q - p), 1e-9)
+    d = np.abs((pts[:, 0] - p[0]) * e[1] - (pts[:, 1] - p[1]) * e[0])
+    pts = pts[np.abs(d - offset) <= 0.05]
+    if len(pts):
+        tri, _ = strip.locate(pts, within)
+        pts = pts[tri >= 0]
+    if not len(pts):
+        return np.empty((0, 3)), np.empty((0, 3)), np.empty(0)
+    p3, n3 = strip.to_3d(pts, within), strip.normal_at(pts, within)
+    return p3 + half_t * n3, p3 - half_t * n3, (pts - p) @ e
+
+
+def _opening(ea, eb) -> float:
+    """The widest the joint between two end edges (as :func:`_end_edge` gives them) opens, on
+    either face: from each point of one edge to the nearest of the other on the same face,
+    along the stretch of the ruling both edges cover (where one runs on alone, beside its
+    neighbour's corner, there is nothing across)."""
+    ua, ub = ea[2], eb[2]
+    if not len(ua) or not len(ub):
+        return 0.0
+    lo, hi = max(ua.min(), ub.min()) + 2.0, min(ua.max(), ub.max()) - 2.0
+    both = (ua >= lo) & (ua <= hi)
+    if not both.any():
+        return 0.0
+    return max(float(np.linalg.norm(fa[both, None, :] - fb[None, :, :], axis=2).min(axis=1).max())
+               for fa, fb in zip(ea[:2], eb[:2]))
+
+
+def _in_sheet(strip: Strip, X: np.ndarray, within: tuple[int, int], region, half_t: float, reach: float) -> bool:
+    """Whether any point of ``X`` (3D) lies within ``reach`` of the sheet of ``region`` over
+    the triangles ``within``: off a triangle's plane by no more than half the thickness and
+    ``reach``, its foot within ``reach`` of that triangle and inside ``region`` grown by
+    ``reach`` in the development."""
+    import shapely
+
+    k0, k1 = within
+    t3, t2, n = strip.triangles3()[k0:k1], strip.triangles2()[k0:k1], strip.normals()[k0:k1]
+    if not len(X) or not len(t3):
+        return False
+    v0, e1, e2 = t3[:, 0], t3[:, 1] - t3[:, 0], t3[:, 2] - t3[:, 0]
+    off = np.einsum("ptd,td->pt", X[:, None, :] - v0[None], n)
+    q = X[:, None, :] - off[..., None] * n[None] - v0[None]
+    d11, d12, d22 = np.sum(e1 * e1, 1), np.sum(e1 * e2, 1), np.sum(e2 * e2, 1)
+    q1, q2 = np.einsum("ptd,td->pt", q, e1), np.einsum("ptd,td->pt", q, e2)
+    den = d11 * d22 - d12 * d12
+    l1, l2 = (d22 * q1 - d12 * q2) / den, (d11 * q2 - d12 * q1) / den
+    # a foot a little off its triangle counts too: beside a fold a corner of the other sheet
+    # may lie over the plane's extension, within reach of the sheet's edge
+    slack = -reach / np.sqrt(np.minimum(d11, d22))
+    pi, ti = np.nonzero((l1 >= slack) & (l2 >= slack) & (l1 + l2 <= 1.0 - slack) & (np.abs(off) <= half_t + reach))
+    if not len(pi):
+        return False
+    c2 = t2[ti, 0] + l1[pi, ti, None] * (t2[ti, 1] - t2[ti, 0]) + l2[pi, ti, None] * (t2[ti, 2] - t2[ti, 0])
+    near = shapely.distance(shapely.points(c2), shapely.polygons(t2[ti])) <= reach
+    return bool(shapely.contains_xy(region.buffer(reach), c2[near, 0], c2[near, 1]).any())
+
+
+def _joint_shift(strip: Strip, k0: int, k: int, k1: int, radii: tuple[float, float], rules: PanelRules,
+                 half_t: float) -> tuple[float, float]:
+    """Where the panels over rulings k0..k and k..k1 meet at ruling k: how much farther (mm)
+    each end must stand off the ruling for the two sheets to keep the joint gap on the inside
+    of the strip's fold there (a sheet is thick: on a fold's inside its faces meet before its
+    mid-surface does), and the opening that leaves on the outside (mm, :func:`_opening`)."""
+    last = len(strip.path) - 1
+    wa, wb = (max(k0, k - JOINT_WINDOW), k), (k, min(k1, k + JOINT_WINDOW))
+    reach = rules.joint_gap_mm - 2.0 * JOINT_RESOLUTION_MM
+
+    def ends(extra):
+        a, _, _ = _region(strip, *wa, *radii, rules, wa[0] == 0, False, (0.0, extra))
+        b, _, _ = _region(strip, *wb, *radii, rules, False, wb[1] == last, (extra, 0.0))
+        off = rules.joint_gap_mm / 2.0 + extra
+        return a, b, _end_edge(strip, a, wa, k, off, half_t), _end_edge(strip, b, wb, k, off, half_t)
+
+    def clash(extra):
+        a, b, ea, eb = ends(extra)
+        if a.is_empty or b.is_empty:
+            return False
+        return (_in_sheet(strip, np.vstack(ea[:2]), wb, b, half_t, reach)
+                or _in_sheet(strip, np.vstack(eb[:2]), wa, a, half_t, reach))
+
+    lo, hi = 0.0, 0.0
+    if half_t > 0 and clash(0.0):
+        hi = 1.0
+        while clash(hi):
+            if hi >= JOINT_MAX_SHIFT_MM:  # a fold this sharp: the ends go no farther
+                lo = hi
+                break
+            lo, hi = hi, min(2.0 * hi, JOINT_MAX_SHIFT_MM)
+        while hi - lo > JOINT_RESOLUTION_MM:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if clash(mid) else (lo, mid)
+    _, _, ea, eb = ends(hi)
+    return hi, _opening(ea, eb)
+
+
 def _dense(points: np.ndarray, step: float) -> np.ndarray:
     seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -279,17 +400,19 @@ def _dense(points: np.ndarray, step: float) -> np.ndarray:
     return np.stack([np.interp(t, s, points[:, k]) for k in range(3)], axis=1)
 
 
-def _cut(strip: Strip, p0: int, p1: int, radii, rules: PanelRules, others, half_t: float, pid: str):
+def _cut(strip: Strip, p0: int, p1: int, radii, rules: PanelRules, others, half_t: float, pid: str,
+         extra: tuple[float, float] = (0.0, 0.0)):
     """(region, panel polygon or None, rail lines, findings) of the panel between rulings p0
     and p1: offset edges, clear of other tubes, nothing narrower than the minimum width, and
-    the offsets widened until the edges keep them in 3D too."""
+    the offsets widened until the edges keep them in 3D too; its ends ``extra`` farther off
+    the joints (see :func:`_region`)."""
     first, last = p0 == 0, p1 == len(strip.path) - 1
     ra, rb = radii
     tube_r = (ra - rules.fitting_gap_mm, rb - rules.fitting_gap_mm)
     notes: list[Finding] = []
     own = [("rail A", _dense(strip.a, 20.0), tube_r[0]), ("rail B", _dense(strip.b, 20.0), tube_r[1])]
     for _ in range(4):
-        region, la, lb = _region(strip, p0, p1, ra, rb, rules, first, last)
+        region, la, lb = _region(strip, p0, p1, ra, rb, rules, first, last, extra)
         feet = _footprints(strip, p0, p1, others, rules.fitting_gap_mm, half_t)
         # the pair's own rails count where the strip folds back over them, away from the band
         # along them that the edge offsets already keep clear
@@ -431,66 +554,72 @@ def panels_between(pair: tuple[str, str], strip: Strip, radii: tuple[float, floa
     panels: list[Panel] = []
     for r0, r1 in _runs(ok):
         bounds = [r0] + [c for c in cuts if r0 < c < r1] + [r1]
+        pieces = []
         for b0, b1 in zip(bounds[:-1], bounds[1:]):
-            pieces = _split_to_fit(strip, b0, b1, fits)
-            if len(pieces) > 1:
-                at = [tuple(0.5 * (strip.a[strip.path[p[0], 0]] + strip.b[strip.path[p[0], 1]])) for p in pieces[1:]]
+            split = _split_to_fit(strip, b0, b1, fits)
+            if len(split) > 1:
+                at = [tuple(0.5 * (strip.a[strip.path[p[0], 0]] + strip.b[strip.path[p[0], 1]])) for p in split[1:]]
                 notes.append(Finding.of("panel.split", measured=box(b0, b1)[1], limit=sheet_size[1], parts=(tag,), location=at[0],
-                                        advice=f"longer than the sheet: cut into {len(pieces)} panels at "
+                                        advice=f"longer than the sheet: cut into {len(split)} panels at "
                                                + ", ".join("(" + ", ".join(f"{c:.0f}" for c in p) + ")" for p in at) + " mm"))
-            for p0, p1 in pieces:
-                pid = f"{tag}-{len(panels) + 1:02d}"
-                region, poly, la, lb, cut_notes, (fa, fb) = _cut(strip, p0, p1, (ra, rb), rules, others, half_t, pid)
-                notes.extend(cut_notes)
-                if poly is not None and region.area - poly.area > 0.01 * region.area:
-                    thin = region.difference(poly.buffer(1.0))
-                    at = np.asarray(thin.representative_point().coords[0])
-                    notes.append(Finding.of("panel.rails_close", measured=2.0 * thin.area / max(thin.length, 1e-9),  # its mean width
-                                            limit=rules.min_width_mm, parts=(pid,),
-                                            location=tuple(strip.to_3d(at, (p0, p1))[0]) if strip.locate(at, (p0, p1))[0][0] >= 0 else None,
-                                            advice=f"the sheet narrows below [panels] min_width_mm here: "
-                                                   f"{(region.area - poly.area) / 1e6:.3f} m2 left off the panel"))
-                if poly is None or poly.area < rules.min_width_mm ** 2:
-                    i, j = strip.path[(p0 + p1) // 2]
-                    notes.append(Finding.of("panel.rails_close", measured=0.0 if poly is None else poly.area ** 0.5,
-                                            limit=rules.min_width_mm, parts=(pid,), location=tuple(0.5 * (strip.a[i] + strip.b[j])),
-                                            advice="nothing of the sheet is left between the offset edges and joints here: no panel"))
-                    continue
-                poly = _largest(poly.simplify(0.01).buffer(0))
-                if poly is None:
-                    continue
-                poly = orient(poly, 1.0)
-                holes = []
-                for rail, off in ((la, fa), (lb, fb)):  # the edges as cut, widened where they had to be
-                    for h in _hole_row(poly, rail, off, rules):
-                        inside = poly.buffer(-rules.hole_diameter_mm / 2.0 - 1.0).contains(Point(h))
-                        if not inside:
-                            notes.append(Finding.of("panel.hole_outside", measured=float(poly.exterior.distance(Point(h))),
-                                                    limit=rules.hole_diameter_mm / 2.0 + 1.0, parts=(pid,),
-                                                    location=tuple(strip.to_3d(h, (p0, p1))[0]) if strip.locate(h, (p0, p1))[0][0] >= 0 else None,
-                                                    advice="a fixing hole would cut the edge: left out"))
-                            continue
-                        holes.append(h)
-                holes_arr = np.asarray(holes, float).reshape(-1, 2)
-                sel = strip.twist[p0:p1 + 1]
-                kk = p0 + int(np.argmax(sel))
-                i, j = strip.path[kk]
-                gk = strip.gaussian_curvature(rulings=(p0, p1))
-                bend_r, bend_at = _tightest_bend(strip, p0, p1)
-                ang, _, _ = strip.folds()
-                lines = []  # where the sheet folds by more than BEND_LINE_DEG, one line per BEND_LINE_SPACING_MM
-                for f in range(max(p0, 0), min(p1 - 1, len(ang))):
-                    if abs(ang[f]) > BEND_LINE_DEG:
-                        seg = _clip_ruling(poly, strip, f + 1)
-                        if seg is not None and (not lines or _apart(lines[-1], seg) >= BEND_LINE_SPACING_MM):
-                            lines.append(seg)
-                panels.append(Panel(pid, pair, strip, np.asarray(poly.exterior.coords)[:-1], holes_arr,
-                                    rules.hole_diameter_mm, (p0, p1), float(sel.max()),
-                                    tuple(float(c) for c in 0.5 * (strip.a[i] + strip.b[j])),
-                                    (float(gk.min()), float(gk.max())) if len(gk) else (0.0, 0.0),
-                                    bend_r, bend_at, tuple(lines),
-                                    tuple(np.asarray(r.coords)[:-1] for r in poly.interiors),
-                                    (fa - radii[0], fb - radii[1]), tuple(radii)))
+            pieces.extend(split)
+        # the joints: each end's extra standoff where the strip folds there, and the opening
+        joints = {p1: _joint_shift(strip, p0, p1, q1, (ra, rb), rules, half_t)
+                  for (p0, p1), (q0, q1) in zip(pieces[:-1], pieces[1:]) if p1 == q0}
+        for p0, p1 in pieces:
+            pid = f"{tag}-{len(panels) + 1:02d}"
+            (e0, o0), (e1, o1) = joints.get(p0, (0.0, 0.0)), joints.get(p1, (0.0, 0.0))
+            region, poly, la, lb, cut_notes, (fa, fb) = _cut(strip, p0, p1, (ra, rb), rules, others, half_t, pid, (e0, e1))
+            notes.extend(cut_notes)
+            if poly is not None and region.area - poly.area > 0.01 * region.area:
+                thin = region.difference(poly.buffer(1.0))
+                at = np.asarray(thin.representative_point().coords[0])
+                notes.append(Finding.of("panel.rails_close", measured=2.0 * thin.area / max(thin.length, 1e-9),  # its mean width
+                                        limit=rules.min_width_mm, parts=(pid,),
+                                        location=tuple(strip.to_3d(at, (p0, p1))[0]) if strip.locate(at, (p0, p1))[0][0] >= 0 else None,
+                                        advice=f"the sheet narrows below [panels] min_width_mm here: "
+                                               f"{(region.area - poly.area) / 1e6:.3f} m2 left off the panel"))
+            if poly is None or poly.area < rules.min_width_mm ** 2:
+                i, j = strip.path[(p0 + p1) // 2]
+                notes.append(Finding.of("panel.rails_close", measured=0.0 if poly is None else poly.area ** 0.5,
+                                        limit=rules.min_width_mm, parts=(pid,), location=tuple(0.5 * (strip.a[i] + strip.b[j])),
+                                        advice="nothing of the sheet is left between the offset edges and joints here: no panel"))
+                continue
+            poly = _largest(poly.simplify(0.01).buffer(0))
+            if poly is None:
+                continue
+            poly = orient(poly, 1.0)
+            holes = []
+            for rail, off in ((la, fa), (lb, fb)):  # the edges as cut, widened where they had to be
+                for h in _hole_row(poly, rail, off, rules):
+                    inside = poly.buffer(-rules.hole_diameter_mm / 2.0 - 1.0).contains(Point(h))
+                    if not inside:
+                        notes.append(Finding.of("panel.hole_outside", measured=float(poly.exterior.distance(Point(h))),
+                                                limit=rules.hole_diameter_mm / 2.0 + 1.0, parts=(pid,),
+                                                location=tuple(strip.to_3d(h, (p0, p1))[0]) if strip.locate(h, (p0, p1))[0][0] >= 0 else None,
+                                                advice="a fixing hole would cut the edge: left out"))
+                        continue
+                    holes.append(h)
+            holes_arr = np.asarray(holes, float).reshape(-1, 2)
+            sel = strip.twist[p0:p1 + 1]
+            kk = p0 + int(np.argmax(sel))
+            i, j = strip.path[kk]
+            gk = strip.gaussian_curvature(rulings=(p0, p1))
+            bend_r, bend_at = _tightest_bend(strip, p0, p1)
+            ang, _, _ = strip.folds()
+            lines = []  # where the sheet folds by more than BEND_LINE_DEG, one line per BEND_LINE_SPACING_MM
+            for f in range(max(p0, 0), min(p1 - 1, len(ang))):
+                if abs(ang[f]) > BEND_LINE_DEG:
+                    seg = _clip_ruling(poly, strip, f + 1)
+                    if seg is not None and (not lines or _apart(lines[-1], seg) >= BEND_LINE_SPACING_MM):
+                        lines.append(seg)
+            panels.append(Panel(pid, pair, strip, np.asarray(poly.exterior.coords)[:-1], holes_arr,
+                                rules.hole_diameter_mm, (p0, p1), float(sel.max()),
+                                tuple(float(c) for c in 0.5 * (strip.a[i] + strip.b[j])),
+                                (float(gk.min()), float(gk.max())) if len(gk) else (0.0, 0.0),
+                                bend_r, bend_at, tuple(lines),
+                                tuple(np.asarray(r.coords)[:-1] for r in poly.interiors),
+                                (fa - radii[0], fb - radii[1]), tuple(radii), (o0, o1)))
     return panels, notes
 
 
@@ -533,6 +662,15 @@ def panel_findings(panel: Panel, material: SheetMaterial) -> list[Finding]:
         out.append(Finding.of("panel.edge_gap", measured=gap, parts=(panel.id,), location=panel.twist_at,
                               advice="the sheet folds so much beside its tube that its edge had to stand off this far "
                                      "to clear it: close the gap with a wider fin or a rubber edge profile"))
+    opening = max(panel.joint_openings)
+    if opening >= tables.rule_limit("panel.joint_gap"):
+        end = panel.rulings[int(np.argmax(panel.joint_openings))]
+        i, j = panel.strip.path[end]
+        out.append(Finding.of("panel.joint_gap", measured=opening, parts=(panel.id,),
+                              location=tuple(float(c) for c in 0.5 * (panel.strip.a[i] + panel.strip.b[j])),
+                              advice="the strip folds so sharply at this joint that the panels' ends had to stand "
+                                     "farther apart for their sheets to keep the joint gap on the inside of the fold: "
+                                     "move the joint to where the strip is flatter, or cover it with a joint strip"))
     fail_at = tables.rule_limit("panel.twist")
     if panel.twist_deg > fail_at:
         out.append(Finding.of("panel.twist", measured=panel.twist_deg, parts=(panel.id,), location=panel.twist_at,
