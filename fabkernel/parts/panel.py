@@ -700,7 +700,10 @@ def _mesh(panel: Panel, holes: bool):
     r = panel.hole_diameter_mm / 2.0
     ring = np.linspace(0.0, 2.0 * math.pi, HOLE_SIDES, endpoint=False)
     circle = np.stack([np.cos(ring), np.sin(ring)], axis=1) * r
-    poly = Polygon(panel.outline, holes=list(panel.cuts) + ([c + circle for c in panel.holes] if holes else []))
+    poly = Polygon(panel.outline, holes=list(panel.cuts))
+    if holes and len(panel.holes):
+        # taken out, not given as rings: a hole that touches a cut-out would make the ring invalid
+        poly = poly.difference(shapely.union_all([Polygon(c + circle) for c in panel.holes]))
     tri2 = strip.triangles2()
     normals = strip.normals()
     keys: dict[tuple[float, float], int] = {}
@@ -768,10 +771,11 @@ def _face(points):
     return BRepBuilderAPI_MakeFace(poly.Wire(), True).Face()
 
 
-def _sewn(panel: Panel, thickness: float, holes: bool):
+def _sewn(panel: Panel, thickness: float, holes: bool, merge: bool = True):
     """The sheet as a solid of plane faces: the strip's triangles (with the holes as polygons,
     if ``holes``) offset half the thickness to either side, closed along the cut edges; plane
-    neighbours merged into one face."""
+    neighbours merged into one face if ``merge`` (OCC's merge can leave a shell it cannot
+    orient: the caller checks)."""
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid, BRepBuilderAPI_Sewing
     from OCP.BRepGProp import BRepGProp
     from OCP.GProp import GProp_GProps
@@ -803,11 +807,13 @@ def _sewn(panel: Panel, thickness: float, holes: bool):
         raise GeometryError(f"panel {panel.id}: its faces do not close into a shell")
     fix = ShapeFix_Solid(BRepBuilderAPI_MakeSolid(TopoDS.Shell_s(exp.Current())).Solid())
     fix.Perform()
-    unify = ShapeUpgrade_UnifySameDomain(fix.Solid(), True, True, False)
-    unify.SetLinearTolerance(1e-6)
-    unify.SetAngularTolerance(1e-9)
-    unify.Build()
-    shape = unify.Shape()
+    shape = fix.Solid()
+    if merge:
+        unify = ShapeUpgrade_UnifySameDomain(shape, True, True, False)
+        unify.SetLinearTolerance(1e-6)
+        unify.SetAngularTolerance(1e-9)
+        unify.Build()
+        shape = unify.Shape()
     props = GProp_GProps()
     BRepGProp.VolumeProperties_s(shape, props)
     return shape.Reversed() if props.Mass() < 0 else shape  # the faces came out facing in
@@ -835,7 +841,7 @@ def _drilled(shape, panel: Panel, thickness: float):
     cut.SetArguments(args)
     cut.SetTools(tools)
     cut.Build()
-    return cut.Shape() if cut.IsDone() and _valid(cut.Shape()) else None
+    return cut.Shape() if cut.IsDone() and _valid(cut.Shape()) and _solids(cut.Shape()) == 1 else None
 
 
 def tube_clearance(panel: Panel, thickness: float) -> tuple[float, tuple[float, float, float]]:
@@ -868,23 +874,106 @@ def tube_clearance(panel: Panel, thickness: float) -> tuple[float, tuple[float, 
 
 def panel_solid(panel: Panel, thickness: float):
     """The panel as a build123d Solid of ``thickness`` centred on its strip, drilled: plane
-    faces (the strip is a chain of plane triangles) and a cylinder per hole. Where OCC cannot
-    drill the faceted sheet validly, the holes are cut in the development instead, as
-    polygons of :data:`HOLE_SIDES` sides, before the sheet is carried onto the strip."""
+    faces (the strip is a chain of plane triangles), plane neighbours merged into one face,
+    and a cylinder per hole. Where OCC cannot drill the faceted sheet validly, the holes are
+    cut in the development instead, as polygons of :data:`HOLE_SIDES` sides, before the sheet
+    is carried onto the strip; where OCC's merge then leaves a shell it cannot orient, the
+    faces stay as sewn (with polygon holes: OCC's cut through a sheet of a thousand faces
+    takes a minute, and on the one seen failed). The solid is one that a STEP file gives
+    back as itself (:func:`_reads_back`)."""
+    return _reads_back(_one_solid(_made(panel, thickness), panel.id), panel.id)
+
+
+def _made(panel: Panel, thickness: float):
     sheet = _sewn(panel, thickness, holes=False)
     if not len(panel.holes) and _valid(sheet):
-        return _one_solid(sheet, panel.id)
-    drilled = _drilled(sheet, panel, thickness)
-    shape = drilled if drilled is not None else _sewn(panel, thickness, holes=True)
-    if not _valid(shape):
-        raise GeometryError(f"panel {panel.id}: its sheet is not a valid solid (the strip folds too sharply here)")
-    return _one_solid(shape, panel.id)
+        return sheet
+    # OCC's cut rebuilds the faces it cuts: it often makes a valid solid of a sheet whose
+    # merge left a shell it cannot orient
+    drilled = _drilled(sheet, panel, thickness) if len(panel.holes) else None
+    if drilled is not None:
+        return drilled
+    for merge in (True, False):
+        shape = _sewn(panel, thickness, holes=True, merge=merge)
+        if _valid(shape):
+            return shape
+    raise GeometryError(f"panel {panel.id}: its sheet is not a valid solid (the strip folds too sharply here)")
+
+
+#: a sheet read back from STEP is itself when its volume is the same to this (OCC's plain
+#: integration, exact on its plane faces and near enough on the holes' cylinders: read back
+#: inside out, the volume is negative)
+READ_BACK_REL = 1e-4
+#: the face orders tried, as shares of the faces the shell's list is turned by (0.0 is the
+#: order as made; -1.0 stands for the list reversed)
+FACE_ORDERS = (0.0, -1.0, 1.0 / 3.0, 2.0 / 3.0)
+
+
+def _reads_back(solid, pid: str):
+    """``solid``, or the same faces listed in another order in its shell, whichever OCC's STEP
+    reader gives back as itself (:func:`fabkernel.model.round_trips`). On reading, the reader
+    orients each closed shell by classifying a point at infinity against it, from a ray shot
+    off the first face that suits; on a thin faceted sheet that ray can graze an edge, and
+    the classification come out wrong: the sheet is then read inside out (its volume
+    negative), by any CAD that imports with OCC. Another face first gives another ray; the
+    geometry is the same. GeometryError when no order reads back."""
+    from build123d import Solid
+    from OCP.BRep import BRep_Builder
+    from OCP.TopAbs import TopAbs_FACE, TopAbs_SHELL
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS_Shell, TopoDS_Solid
+
+    from ..model import round_trips
+
+    shells = TopExp_Explorer(solid.wrapped, TopAbs_SHELL)
+    n_shells = 0
+    while shells.More():
+        n_shells += 1
+        shells.Next()
+    faces = []
+    exp = TopExp_Explorer(solid.wrapped, TopAbs_FACE)
+    while exp.More():
+        faces.append(exp.Current())
+        exp.Next()
+    for share in FACE_ORDERS:
+        if share == 0.0:
+            candidate = solid
+        elif n_shells != 1:  # one shell is what a sheet is; anything else is taken as made
+            break
+        else:
+            turn = int(round(share * len(faces)))
+            order = faces[::-1] if share < 0 else faces[turn:] + faces[:turn]
+            builder, shell, remade = BRep_Builder(), TopoDS_Shell(), TopoDS_Solid()
+            builder.MakeShell(shell)
+            for f in order:
+                builder.Add(shell, f)
+            shell.Closed(True)
+            builder.MakeSolid(remade)
+            builder.Add(remade, shell)
+            candidate = Solid(remade)
+            if not _valid(remade):
+                continue
+        if round_trips(candidate, rel=READ_BACK_REL, eps=None):
+            return candidate
+    raise GeometryError(f"panel {pid}: OCC's STEP reader turns the sheet inside out, whatever order its faces are "
+                        "written in: a CAD that imports the file would see it wrong")
 
 
 def _valid(shape) -> bool:
     from OCP.BRepCheck import BRepCheck_Analyzer
 
     return BRepCheck_Analyzer(shape).IsValid()
+
+
+def _solids(shape) -> int:
+    from OCP.TopAbs import TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+
+    exp, n = TopExp_Explorer(shape, TopAbs_SOLID), 0
+    while exp.More():
+        n += 1
+        exp.Next()
+    return n
 
 
 def _one_solid(shape, pid: str):
