@@ -16,7 +16,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from conftest import load_benchmark, mocap_dir
-from fabkernel.curves.fit import DesignCurve, FitReport, fit
+from fabkernel.curves.fit import FIT_FORCED_SLACK, DesignCurve, FitReport, fit
 from fabkernel.errors import GeometryError, InputError
 
 R_MIN = 3 * 42.4
@@ -307,6 +307,95 @@ def test_gentle_stretches_keep_tol_next_to_a_hairpin():
     # the hairpin itself needs about a bend radius; it is reported as forced
     assert R_MIN * 0.3 < d.max() < 2.5 * R_MIN
     assert c.report.forced and c.report.forced[0].first < 80
+
+
+def _corner_then_s(n_s=400):
+    """A 400 mm leg down onto the floor, a right-angled corner, then an S-curve on the floor
+    (two turns of 600 mm radius, drawn out along x so that it never comes back past the
+    corner) with a tremor on it: 3 mm up and down every 200 mm, gentler than r_min."""
+    t = np.linspace(0.0, 2 * np.pi, n_s)
+    S = np.c_[600 * np.sin(t) + 300 * t, 600 * (1 - np.cos(t)) * np.sign(np.pi - t), 0 * t]
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(S, axis=0), axis=1))]
+    S[:, 2] = 3.0 * np.sin(2 * np.pi * s / 200.0)
+    z = np.linspace(400.0, 0.0, 40)
+    P = np.vstack([np.c_[0 * z, 0 * z, z], S[1:]])
+    return P[np.r_[True, np.linalg.norm(np.diff(P, axis=0), axis=1) > 1e-6]]
+
+
+def _nearest_deviation(P, r_min):
+    """Each point's distance (OCC) to the curve nearest the points that keeps r_min: the
+    fit's own starting curve, which no tol changes."""
+    from fabkernel.curves._bspline import _to_edge
+    from fabkernel.curves.fit import _nearest, _Problem
+
+    near, _ = _nearest(_Problem(np.asarray(P, float), 3, False, 1.0), r_min, "nearest")
+    edge = _to_edge(near, "nearest")
+    assert occ_min_radius(edge)[0] >= r_min * (1 - 1e-9)
+    return occ_deviation(edge, P, 1.0)
+
+
+def occ_turning_deg(edge, n=20000):
+    """Total turning of the edge (degrees): the angles between OCC's dense chords, summed."""
+    X = occ_samples(edge, n)
+    a = np.diff(X, axis=0)
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    return float(np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a[1:], a[:-1]), -1.0, 1.0)).sum()))
+
+
+def test_tol_decides_how_calm_a_rounded_curve_is():
+    """Past a rounded corner the curve is back within tol of the movement at every tol; a
+    larger tol makes it calmer (it turns less in all); and no point is ever farther from the
+    curve than tol or, where the nearest curve keeping r_min is farther, that distance and a
+    fifth of tol: the points beyond tol are the ones r_min forces."""
+    P = _corner_then_s()
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))]
+    far = s > 400.0 + 4 * R_MIN  # four bend radii past the corner
+    floor = _nearest_deviation(P, R_MIN)
+    assert floor[far].max() <= 2.0  # the S-curve is gentler than r_min: nothing forced there
+    dev, turn = {}, {}
+    for tol in (2.0, 10.0):
+        c = fit(P, tol=tol, r_min=R_MIN, name=f"corner {tol:g}")
+        assert occ_min_radius(c.edge)[0] >= R_MIN * (1 - 1e-9)
+        d = dev[tol] = occ_deviation(c.edge, P, tol)
+        turn[tol] = occ_turning_deg(c.edge)
+        assert d[far].max() <= tol, (tol, d[far].max())
+        band = np.maximum(tol, floor + FIT_FORCED_SLACK * tol)
+        assert np.all(d <= band + 0.05), (tol, (d - band).max())
+        flagged = np.zeros(len(P), bool)
+        for f in c.report.forced:
+            flagged[f.first : f.last + 1] = True
+        assert np.all(flagged[d > tol + 1e-3])
+        assert not flagged[far].any()
+    # the knob acts: tol 2 keeps the 3 mm tremor in part, tol 10 leaves it out
+    assert turn[10.0] < 0.95 * turn[2.0], turn
+    assert dev[2.0].mean() < dev[10.0].mean()
+    assert np.mean(dev[2.0] <= 2.0) > np.mean(dev[10.0] <= 2.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("label", ["LHEE", "LKNE"])
+def test_real_rounded_curve_is_the_nearest_r_min_allows(recordings, label):
+    """At r_min 350 (the example's), 85_02's heel and knee turn tighter than r_min over most
+    of their length. The curve is the nearest that keeps r_min, where the walker's rounded
+    path alone lags the movement: its median deviation is at most 0.75 of the walker's. At
+    tol 5 and 25 no point is farther than its band (tol, or the nearest curve's distance and a
+    fifth of tol), and the smaller tol gives the nearer curve on the whole."""
+    from fabkernel.curves._bspline import _to_edge
+    from fabkernel.curves.fit import _fit_rounded, _Problem
+
+    P = recordings["85_02.c3d"][label]
+    walker, _ = _fit_rounded(_Problem(np.asarray(P, float), 3, False, 5.0), 350.0, label)
+    d_walk = occ_deviation(_to_edge(walker, label), P, 5.0)
+    floor = _nearest_deviation(P, 350.0)
+    dev = {}
+    for tol in (5.0, 25.0):
+        c = fit(P, tol=tol, r_min=350.0, name=label)
+        assert occ_min_radius(c.edge)[0] >= 350.0 * (1 - 1e-9)
+        dev[tol] = d = occ_deviation(c.edge, P, tol)
+        band = np.maximum(tol, floor + FIT_FORCED_SLACK * tol)
+        assert np.all(d <= band + 0.05), (tol, (d - band).max())
+        assert np.median(d) <= 0.75 * np.median(d_walk), (tol, np.median(d), np.median(d_walk))
+    assert dev[5.0].mean() <= dev[25.0].mean()
 
 
 def test_translated_curve_is_the_same_curve_moved():

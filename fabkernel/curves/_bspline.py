@@ -75,11 +75,15 @@ class _Spline:
 
     def design_d2(self, u: np.ndarray) -> sps.csr_matrix:
         """Second-derivative basis values at ``u`` (sparse), via the derivative's knots."""
+        return self.design_deriv(u, 2)
+
+    def design_deriv(self, u: np.ndarray, nu: int) -> sps.csr_matrix:
+        """Basis values of the ``nu``-th derivative (nu <= k) at ``u`` (sparse)."""
         k, t = self.k, self.t
         n = len(t) - k - 1
         D = sps.identity(n, format="csr")
         tk, kk = t, k
-        for _ in range(2):
+        for _ in range(nu):
             nn = len(tk) - kk - 1
             den = tk[kk + 1 : kk + nn] - tk[1:nn]
             f = np.where(den > 0, kk / np.where(den > 0, den, 1.0), 0.0)

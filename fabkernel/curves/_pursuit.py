@@ -10,8 +10,10 @@ turn far enough that the walker starts turning early, which rounds the corner on
 (a fillet) rather than overshooting it. Everything is local: once past the turn the walker is
 back on the movement within a few look-ahead lengths.
 
-The path is the *target* where the curve fit must deviate; elsewhere the fit keeps to the
-cleaned points themselves (see :func:`fabkernel.curves.fit.fit`).
+The path is where the curve fit starts when the movement turns tighter than ``r_min``: it
+keeps the radius but not tol (its averaging alone moves it 5-15 mm off a gentle movement), so
+the fit then pulls the curve back to the points as far as the radius allows (see
+:func:`fabkernel.curves.fit._pull`).
 """
 
 from __future__ import annotations

@@ -13,12 +13,22 @@ Algorithm (all numerics in numpy/scipy, OCC only stores the result):
    rounded geometrically (:mod:`fabkernel.curves._pursuit`): a walker whose heading turns no
    faster than 1 / r_min follows the cleaned points, starts tight turns early enough to round
    them on their inside, and is back on the movement soon after. Its path, averaged so the
-   curvature ramps, is fitted within ``tol / 2`` on even knots ``r_min / 4`` apart. Where the
-   movement is gentler than ``r_min`` the path stays within ``tol / 2`` of it, so the points
-   there keep ``tol``; the rest is reported as :class:`ForcedStretch` es. Should the spline
-   still overshoot the radius, the walk is repeated with a wider radius; a local smoothing
-   penalty is the last resort.
-4. Both guarantees are verified on the final curve: deviation by projecting every point
+   curvature ramps, is fitted within ``tol / 2`` on even knots ``r_min / 4`` apart. Should the
+   spline still overshoot the radius, the walk is repeated with a wider radius; a local
+   smoothing penalty is the last resort. That curve keeps ``r_min`` but lags the movement by
+   5-15 mm even where it is gentle, so it is only the start: its poles are then pulled to
+   the curve nearest the points (Huber least squares) under a penalty on the sampled
+   curvature (:func:`_pull`), the same whatever ``tol``. Where the movement is gentler than
+   ``r_min`` that curve comes back onto it; spans it leaves too tight take the rounded
+   curve's poles back.
+4. What ``tol`` decides there (:func:`_relax`): each point may lie within ``tol``, or, where
+   the nearest curve is farther (what ``r_min`` forces), within that distance plus a fifth
+   of ``tol``; inside those bands the curve is made calmer, straightened at a smoothing
+   length of ``r_min / 2``. No point is ever farther than its band: a smaller ``tol`` never
+   allows a farther curve, a larger one a calmer. The points beyond ``tol`` are reported as
+   :class:`ForcedStretch` es: there no curve keeping ``r_min`` (that the pull finds) comes
+   within ``tol``.
+5. Both guarantees are verified on the final curve: deviation by projecting every point
    (the parametric residual is an upper bound on the distance), radius by the polynomial
    certificate (Bernstein bounds, no sampling gap) plus dense sampling for the reported value.
    If ``r_min`` cannot be reached, :class:`~fabkernel.errors.GeometryError` names the curve,
@@ -97,6 +107,62 @@ FIT_ROUND_SPAN = 0.25
 FIT_ROUND_PROJECT_STEP = 0.01
 #: The smoothing loop aims this much above r_min so the final certificate passes with margin.
 FIT_RMIN_MARGIN = 1.01
+#: The pull towards the points (see _pull) is a least squares up to this distance, a share
+#: of r_min (7 mm at r_min 350), and grows only linearly beyond (Huber): points a turn forces
+#: far away do not drag the curve off the points it can still reach. On nine clips at r_min
+#: 350, plain least squares kept 1.1 % of the points within tol 5 and 17 % within 25, this
+#: 6.8 % and 29 %; the price is the largest deviation, 39 mm more on average (medians 2 mm
+#: less).
+FIT_PULL_HUBER = 0.02
+#: The pull keeps the sampled radius above this multiple of r_min, so the certificate, which
+#: also sees between the samples, passes.
+FIT_PULL_RADIUS_MARGIN = 1.03
+#: ... and the curve's speed |c'| above this (its parameter is about arc length). Radius >=
+#: |c'|^2 / |c''| then makes |c''| <= FIT_PULL_SPEED^2 / r a sufficient condition, convex
+#: in the poles, and the speed bound is linear: c' . t >= FIT_PULL_SPEED for any unit t.
+FIT_PULL_SPEED = 0.95
+#: Radius samples per knot span, the knots included.
+FIT_PULL_SAMPLES = 10
+#: Weights of the radius penalty, in turn, in mm per unit of relative excess per mm of r_min:
+#: at 10 and r_min 350, a sample 1 % too tight is a residual of 35 mm.
+#: A light penalty first lets the curve find which turns must give way (from the heaviest
+#: alone the solver crawls); each round starts where the last ended, and the first whose curve
+#: passes the certificate is kept.
+FIT_PULL_WEIGHTS = (1.0, 10.0, 100.0)
+#: Damped Gauss-Newton steps per weight at most (each: one sparse solve and one projection
+#: step of the points); on nine clips 60 left the median deviation 6 mm higher than 150, and
+#: 300 gave 3 mm less for 20 % more time per fit.
+FIT_PULL_STEPS = 150
+#: A weight's steps end once one gains less than this share of the cost, or once the damping
+#: (mm^2 per mm^2 of pole movement) passes FIT_PULL_MAX_DAMPING: no step is taken any more.
+FIT_PULL_STALL = 1e-6
+FIT_PULL_MAX_DAMPING = 1e8
+#: Bending weight, as (share of the Huber length)^2 per mm of r_min: only decides the shape
+#: where neither a point nor the radius does (between the points).
+FIT_PULL_FAIR = 0.1
+#: Where the last weight still leaves spans tighter than r_min, the poles shaping them go back
+#: towards the rounded curve's: their share of the pulled curve is halved per round, below
+#: FIT_PULL_BLEND_FLOOR it is none, and from pole to pole it changes by at most
+#: FIT_PULL_BLEND_STEP (a fade, not a step).
+FIT_PULL_BLEND_ROUNDS = 40
+FIT_PULL_BLEND_FLOOR = 0.05
+FIT_PULL_BLEND_STEP = 0.25
+#: Rounds of _relax at most; with halved shares a pole's is gone after five, so this is a
+#: guard, and the nearest curve is the answer if it is reached.
+FIT_RELAX_ROUNDS = 60
+#: _calm's bending penalty has a smoothing length of this share of r_min: features shorter
+#: than a bend radius are what a calmer curve leaves out.
+FIT_CALM_SIGMA = 0.5
+#: The calm curve counts a point from this share of tol inside its band, so that the blend
+#: in _relax has little left to take back.
+FIT_CALM_INSET = 0.1
+#: Where r_min forces the curve off the movement, it may lie this share of tol farther than
+#: the nearest curve: room for the calm curve to pass (the nearest curve's own distance is
+#: what no curve keeping r_min, as found by the pull, improves on).
+FIT_FORCED_SLACK = 0.2
+#: The calm curve's weights, of the radius penalty and of the distance beyond the bands
+#: alike: one more than the pull's, for the bands.
+FIT_CALM_WEIGHTS = FIT_PULL_WEIGHTS + (1000.0,)
 
 
 # --- results ---------------------------------------------------------------------------------
@@ -444,9 +510,10 @@ def fit(
     sp, u, lam = _fit_tol(pb, sp, pb.u.copy(), lam)
 
     if r_min is not None and _rmin.violations(sp, float(r_min)).any():
-        # the movement turns tighter than r_min: round those turns geometrically, then fit
-        # the rounded path
-        sp, u = _fit_rounded(pb, float(r_min), name)
+        # the movement turns tighter than r_min: the curve nearest it that keeps r_min, made
+        # as calm as tol lets it
+        sp, u = _nearest(pb, float(r_min), name)
+        sp, u = _relax(pb, sp, u, float(r_min))
 
     dev, u = _deviations(pb, sp, u)
     if r_min is None and dev.max() > tol:
@@ -508,16 +575,258 @@ def _fit_rounded(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.nda
     # each cleaned point starts its projection from the nearest of dense curve samples
     # around its target's parameter (the rounded path may pass a point at some distance
     # from where the point's own target sits)
-    u0 = np.interp(idx, np.arange(len(ut)), ut)
+    return sp, _reseat(pb, sp, np.interp(idx, np.arange(len(ut)), ut), r_min)
+
+
+def _reseat(pb: _Problem, sp: _Spline, u0: np.ndarray, r_min: float) -> np.ndarray:
+    """Each point's parameter on a rounded curve: the nearest of dense samples (spaced
+    FIT_ROUND_PROJECT_STEP * r_min) within FIT_ROUND_FOOT_WINDOW * r_min of ``u0``; Newton
+    steps from there then move at most one sample spacing each."""
     ds = FIT_ROUND_PROJECT_STEP * r_min
     us = np.arange(sp.breaks[0], sp.breaks[-1] + ds, ds)
-    us = sp.wrap(us) if pt.periodic else np.clip(us, sp.breaks[0], sp.breaks[-1])
-    C = sp(us)
+    us = sp.wrap(us) if pb.periodic else np.clip(us, sp.breaks[0], sp.breaks[-1])
     reach = int(np.ceil(FIT_ROUND_FOOT_WINDOW * r_min / ds))
-    near, _ = _nearest_in_window(C, pb.X, np.searchsorted(us, u0), reach, 0, len(us) - 1, wrap=pt.periodic)
-    u = us[near]
-    pb.du_max = np.full(len(u), ds)
+    near, _ = _nearest_in_window(sp(us), pb.X, np.searchsorted(us, u0), reach, 0, len(us) - 1, wrap=pb.periodic)
+    pb.du_max = np.full(len(near), ds)
+    return us[near]
+
+
+def _nearest(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.ndarray]:
+    """The curve nearest the points that keeps r_min (whatever tol): the walker's rounded
+    curve, pulled back to the points."""
+    sp, u = _fit_rounded(pb, r_min, name)
+    sp, u = _pull(pb, sp, u, r_min)
+    # the pull moves the curve farther than its projection steps follow a point's foot
+    return sp, pb.correct(sp, _reseat(pb, sp, u, r_min), steps=4)
+
+
+def _pull(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, band: np.ndarray | None = None,
+          bending: float | None = None) -> tuple[_Spline, np.ndarray]:
+    """The curve nearest the points that keeps r_min, found from the rounded curve.
+
+    The rounded path keeps r_min but not the movement: it lags it by 5-15 mm even where the
+    movement is gentle, and rounds a turn wider than it must. Here the rounded curve's poles
+    (its knots stay) move to the least-squares fit of the points, Huber-weighted beyond
+    FIT_PULL_HUBER * r_min, against a penalty on the sampled curvature beyond
+    1 / (FIT_PULL_RADIUS_MARGIN * r_min) and a faint bending energy. Nothing here depends on
+    tol: the curve comes back to the movement as close as r_min lets it, and _relax then
+    measures every point's band against it. (Pulling only the points beyond 0.9 tol, tried
+    first, let a larger tol win some points at others' cost: on nine clips at r_min 350 the
+    tol 5 curve was farther than the tol 25 one at 6-57 % of the points.) Spans the penalty
+    leaves too tight go back to the rounded curve (_blend_back); the certificate in fit()
+    decides.
+
+    With ``band`` (mm, per point) a point counts only by how far it lies beyond its band, the
+    more with each weight, and ``bending`` replaces the faint bending weight: that is
+    ``_calm``. Its weights then run to the last unless the bands hold and r_min is kept
+    before, and a span left too tight goes back to the starting curve.
+    """
+    X = pb.X
+    m = sp.n_poles
+    hub = FIT_PULL_HUBER * r_min
+    r_t = FIT_PULL_RADIUS_MARGIN * r_min
+    v_lo = FIT_PULL_SPEED
+    b = sp.breaks
+    hs = np.diff(b)
+    # the knots themselves are sampled too: a cubic's radius is often smallest there
+    s = np.arange(FIT_PULL_SAMPLES) / FIT_PULL_SAMPLES
+    uc = np.r_[(b[:-1, None] + hs[:, None] * s[None, :]).ravel(), b[-1]]
+    D1 = sp.design_deriv(uc, 1).tocsr()
+    D2 = sp.design_deriv(uc, 2).tocsr()
+    g, gw = np.polynomial.legendre.leggauss(2)
+    uq = (b[:-1, None] + 0.5 * hs[:, None] * (g[None, :] + 1.0)).ravel()
+    wq = (0.5 * hs[:, None] * gw[None, :]).ravel()
+    lam = (FIT_PULL_FAIR * hub) ** 2 * r_min if bending is None else bending
+    F = (sps.diags(np.sqrt(lam * wq)) @ sp.design_d2(uq)).tocsr()
+    nd, nc, nf = len(X), len(uc), F.shape[0]
+    eye = sps.identity(3 * m, format="csc")
+    rows = [3 * nd, nc, nc, 3 * nf]  # residual blocks: points, |c''|, speed, bending
+    offs = np.r_[0, np.cumsum(rows)]
+
+    def block(M, vals, row0, per_coord):
+        """Jacobian entries of a block: M[i, j] * vals[i, a] at column 3 j + a, in row
+        row0 + 3 i + a (per_coord: one row per coordinate) or row0 + i."""
+        r, c, v = [], [], []
+        for a in range(3):
+            r.append(row0 + (3 * M.row + a if per_coord else M.row))
+            c.append(3 * M.col + a)
+            v.append(M.data * vals[M.row, a])
+        return np.concatenate(r), np.concatenate(c), np.concatenate(v)
+
+    def residuals(Q, A, t0, weight):
+        rv = A @ Q - X
+        d = np.linalg.norm(rv, axis=1)
+        # Huber: a point's residual vector is scaled so that its square grows like 2 c d
+        # beyond c, not d^2
+        if band is None:
+            far = d > hub
+            wd = np.where(far, np.sqrt(hub * np.maximum(2.0 * d - hub, 0.0)) / np.maximum(d, 1e-12), 1.0)
+        else:
+            # only the distance beyond the point's band counts, more each round
+            wd = (weight / r_min) * np.maximum(d - band, 0.0) / np.maximum(d, 1e-12)
+        a1 = D1 @ Q
+        a2 = D2 @ Q
+        n2 = np.linalg.norm(a2, axis=1)
+        along = np.einsum("ij,ij->i", a1, t0)
+        res = np.concatenate([
+            (wd[:, None] * rv).ravel(),
+            weight * np.maximum(n2 * r_t / v_lo**2 - 1.0, 0.0),
+            weight * np.maximum(1.0 - along / v_lo, 0.0),
+            (F @ Q).ravel(),
+        ])
+        return res, (wd, a2, n2, along)
+
+    def jacobian(A, aux, t0, weight):
+        wd, a2, n2, along = aux
+        # the Huber scale is held fixed in the step (as in reweighted least squares)
+        gb = np.where((n2 * r_t / v_lo**2 > 1.0)[:, None], a2 / np.maximum(n2, 1e-300)[:, None], 0.0)
+        ga = np.where((along < v_lo)[:, None], -t0, 0.0)
+        parts = [
+            block(A.tocoo(), np.repeat(wd[:, None], 3, axis=1), offs[0], True),
+            block(D2o, gb * (weight * r_t / v_lo**2), offs[1], False),
+            block(D1o, ga * (weight / v_lo), offs[2], False),
+            fair,
+        ]
+        r, c, v = (np.concatenate([q[i] for q in parts]) for i in range(3))
+        return sps.csr_matrix((v, (r, c)), shape=(offs[-1], 3 * m))
+
+    D1o, D2o = D1.tocoo(), D2.tocoo()
+    fair = block(F.tocoo(), np.ones((nf, 3)), offs[3], True)  # the same in every step
+    best = (sp, u)
+    P = sp.P.copy()
+    weights = FIT_PULL_WEIGHTS if band is None else FIT_CALM_WEIGHTS
+    for weight in [f * r_min for f in weights]:
+        # Levenberg-Marquardt on the poles; the points' parameters take one projection step
+        # after every accepted step (alternating, as in the tol fit). The tangents t0 of the
+        # speed bound are the current curve's.
+        A = sp.design(u)
+        t0 = _unit_rows(D1 @ P)
+        res, aux = residuals(P, A, t0, weight)
+        cost = float(res @ res)
+        mu = 1.0
+        for _ in range(FIT_PULL_STEPS):
+            J = jacobian(A, aux, t0, weight)
+            # isotropic damping, a trust region in mm of pole movement: a radius penalty not
+            # yet active is met gradually, not jumped over
+            step = spsolve((J.T @ J).tocsc() + mu * eye, -(J.T @ res)).reshape(m, 3)
+            res_n, _ = residuals(P + step, A, t0, weight)
+            if float(res_n @ res_n) >= cost:
+                mu *= 4.0
+                if mu > FIT_PULL_MAX_DAMPING:
+                    break
+                continue
+            P = P + step
+            sp = sp.with_poles(P)
+            u = pb.correct(sp, u, steps=1)
+            A = sp.design(u)
+            t0 = _unit_rows(D1 @ P)
+            res, aux = residuals(P, A, t0, weight)
+            gain, cost = cost - float(res @ res), float(res @ res)
+            mu = max(mu / 3.0, 1e-9)
+            if gain < FIT_PULL_STALL * cost:
+                break
+        sp = sp.with_poles(P)
+        inside = band is None or (pb.residual(sp, u) <= band).all() or weight == weights[-1] * r_min
+        if inside and not _rmin.violations(sp, r_min).any():
+            return sp, u
+    # the penalty left a few turns too tight: go back to the rounded curve there only
+    sp = _blend_back(sp, best[0], r_min)
+    if sp is None:
+        return best
+    # each point keeps whichever parameter (the pulled curve's or the rounded one's) lies
+    # nearer on the blended curve
+    ua, ub = pb.correct(sp, u), pb.correct(sp, best[1])
+    u = np.where(pb.residual(sp, ua) <= pb.residual(sp, ub), ua, ub)
     return sp, u
+
+
+def _span_poles(sp: _Spline, spans: np.ndarray) -> np.ndarray:
+    """Indices of the poles that shape the given knot spans (k + 1 per span)."""
+    j = spans[:, None] + np.arange(sp.k + 1)[None, :]
+    return np.unique(sp.fold[j])
+
+
+def _blend_back(pulled: _Spline, rounded: _Spline, r_min: float) -> _Spline | None:
+    """The pulled curve's poles, moved back towards the rounded curve's (same knots) around
+    every span that breaks r_min, until the certificate passes; None if it never does.
+
+    A span shaped only by rounded poles is the rounded curve's own span, which keeps r_min,
+    so this ends; the share taken from the pulled curve fades over a few poles, not at once.
+    """
+    P1, P0 = pulled.P, rounded.P
+    alpha = np.ones(len(P0))
+    for _ in range(FIT_PULL_BLEND_ROUNDS):
+        sp = rounded.with_poles(P0 + alpha[:, None] * (P1 - P0))
+        viol = _rmin.violations(sp, r_min)
+        if not viol.any():
+            return sp
+        alpha = _halve(alpha, _span_poles(sp, np.flatnonzero(viol)), pulled.periodic)
+    return None
+
+
+def _halve(alpha: np.ndarray, hit: np.ndarray, periodic: bool) -> np.ndarray:
+    """Blend shares: those of the poles ``hit`` halved (below FIT_PULL_BLEND_FLOOR, none), and
+    no pole left with more than FIT_PULL_BLEND_STEP above its lesser neighbour: a fade, not a
+    step. The ends of an open curve count as neighbours with a full share."""
+    alpha = alpha.copy()
+    alpha[hit] *= 0.5
+    alpha[alpha < FIT_PULL_BLEND_FLOOR] = 0.0
+    for _ in range(len(alpha)):
+        left = np.r_[alpha[-1] if periodic else 1.0, alpha[:-1]]
+        right = np.r_[alpha[1:], alpha[0] if periodic else 1.0]
+        cap = np.minimum(left, right) + FIT_PULL_BLEND_STEP
+        if (alpha <= cap).all():
+            break
+        alpha = np.minimum(alpha, cap)
+    return alpha
+
+
+def _calm(pb: _Problem, near: _Spline, u_n: np.ndarray, band: np.ndarray, r_min: float) -> tuple[_Spline, np.ndarray]:
+    """A calmer curve than the nearest, as far as the bands let it: the same pull, from the
+    nearest curve, with a bending energy of smoothing length FIT_CALM_SIGMA * r_min, and
+    with a point counting only by how far it lies beyond FIT_CALM_INSET of its band (more
+    each round). Where the bands leave room the curve straightens; where they do not it stays
+    at their edge; r_min is held by the same radius penalty."""
+    bending = FIT_BEAM_FACTOR * (FIT_CALM_SIGMA * r_min) ** 4 / pb.h
+    return _pull(pb, near, u_n, r_min, band=band - FIT_CALM_INSET * pb.tol, bending=bending)
+
+
+def _relax(pb: _Problem, near: _Spline, u_n: np.ndarray, r_min: float) -> tuple[_Spline, np.ndarray]:
+    """What tol decides where r_min has already shaped the curve: how calm it may be.
+
+    The nearest curve (``_pull``) hugs the points as closely as r_min lets it and is the same
+    whatever tol. Each point gets a band: tol, or, where the nearest curve is farther (there
+    r_min forces the curve away), that distance plus FIT_FORCED_SLACK * tol.
+    ``_calm`` straightens the curve inside the bands; then around every point outside its
+    band, and every span tighter than r_min, the calm curve's poles go back towards the
+    nearest curve's (same knots; shares halved, faded from pole to pole) until neither is
+    left. The nearest curve itself is inside every band and keeps r_min, so this ends, and no
+    point is ever farther from the result than its band: a smaller tol never allows a farther
+    curve, a larger one a calmer.
+    """
+    dev_n, u_n = _deviations(pb, near, u_n)
+    band = np.maximum(pb.tol, dev_n + FIT_FORCED_SLACK * pb.tol)
+    calm, u_c = _calm(pb, near, u_n, band, r_min)
+    alpha = np.ones(near.n_poles)  # each pole's share of the calm curve
+    for _ in range(FIT_RELAX_ROUNDS):
+        sp = near.with_poles(near.P + alpha[:, None] * (calm.P - near.P))
+        ua, ub = pb.correct(sp, u_n), pb.correct(sp, u_c)
+        ra, rb = pb.residual(sp, ua), pb.residual(sp, ub)
+        u = np.where(ra <= rb, ua, ub)
+        over = np.minimum(ra, rb) > band
+        viol = _rmin.violations(sp, r_min)
+        if not over.any() and not viol.any():
+            return sp, u
+        if not alpha.any():
+            break
+        spans = np.union1d(sp.span_of(u[over]), np.flatnonzero(viol))
+        alpha = _halve(alpha, _span_poles(sp, spans), near.periodic)
+    return near, u_n
+
+
+def _unit_rows(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    return v / np.where(n > 0, n, 1.0)
 
 
 def _nearest_in_window(S: np.ndarray, X: np.ndarray, start: np.ndarray, reach: int, lo: int, hi: int,
