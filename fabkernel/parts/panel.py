@@ -771,11 +771,11 @@ def _face(points):
     return BRepBuilderAPI_MakeFace(poly.Wire(), True).Face()
 
 
-def _sewn(panel: Panel, thickness: float, holes: bool, merge: bool = True):
+def _sewn(panel: Panel, thickness: float, holes: bool):
     """The sheet as a solid of plane faces: the strip's triangles (with the holes as polygons,
     if ``holes``) offset half the thickness to either side, closed along the cut edges; plane
-    neighbours merged into one face if ``merge`` (OCC's merge can leave a shell it cannot
-    orient: the caller checks)."""
+    neighbours merged into one face (OCC's merge can leave a shell it cannot orient: the
+    caller checks)."""
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid, BRepBuilderAPI_Sewing
     from OCP.BRepGProp import BRepGProp
     from OCP.GProp import GProp_GProps
@@ -807,13 +807,11 @@ def _sewn(panel: Panel, thickness: float, holes: bool, merge: bool = True):
         raise GeometryError(f"panel {panel.id}: its faces do not close into a shell")
     fix = ShapeFix_Solid(BRepBuilderAPI_MakeSolid(TopoDS.Shell_s(exp.Current())).Solid())
     fix.Perform()
-    shape = fix.Solid()
-    if merge:
-        unify = ShapeUpgrade_UnifySameDomain(shape, True, True, False)
-        unify.SetLinearTolerance(1e-6)
-        unify.SetAngularTolerance(1e-9)
-        unify.Build()
-        shape = unify.Shape()
+    unify = ShapeUpgrade_UnifySameDomain(fix.Solid(), True, True, False)
+    unify.SetLinearTolerance(1e-6)
+    unify.SetAngularTolerance(1e-9)
+    unify.Build()
+    shape = unify.Shape()
     props = GProp_GProps()
     BRepGProp.VolumeProperties_s(shape, props)
     return shape.Reversed() if props.Mass() < 0 else shape  # the faces came out facing in
@@ -877,10 +875,10 @@ def panel_solid(panel: Panel, thickness: float):
     faces (the strip is a chain of plane triangles), plane neighbours merged into one face,
     and a cylinder per hole. Where OCC cannot drill the faceted sheet validly, the holes are
     cut in the development instead, as polygons of :data:`HOLE_SIDES` sides, before the sheet
-    is carried onto the strip; where OCC's merge then leaves a shell it cannot orient, the
-    faces stay as sewn (with polygon holes: OCC's cut through a sheet of a thousand faces
-    takes a minute, and on the one seen failed). The solid is one that a STEP file gives
-    back as itself (:func:`_reads_back`)."""
+    is carried onto the strip. (A sheet left with its faces as sewn, where OCC's merge fails,
+    is valid and reads back from STEP, but OCC's point classifier does not find all of its
+    holes: not made.) The solid is one that a STEP file gives back as itself
+    (:func:`_reads_back`)."""
     return _reads_back(_one_solid(_made(panel, thickness), panel.id), panel.id)
 
 
@@ -893,10 +891,9 @@ def _made(panel: Panel, thickness: float):
     drilled = _drilled(sheet, panel, thickness) if len(panel.holes) else None
     if drilled is not None:
         return drilled
-    for merge in (True, False):
-        shape = _sewn(panel, thickness, holes=True, merge=merge)
-        if _valid(shape):
-            return shape
+    shape = _sewn(panel, thickness, holes=True)
+    if _valid(shape):
+        return shape
     raise GeometryError(f"panel {panel.id}: its sheet is not a valid solid (the strip folds too sharply here)")
 
 
