@@ -839,7 +839,7 @@ def _drilled(shape, panel: Panel, thickness: float):
     cut.SetArguments(args)
     cut.SetTools(tools)
     cut.Build()
-    return cut.Shape() if cut.IsDone() and _valid(cut.Shape()) and _solids(cut.Shape()) == 1 else None
+    return cut.Shape() if cut.IsDone() and _valid(cut.Shape()) else None
 
 
 def tube_clearance(panel: Panel, thickness: float) -> tuple[float, tuple[float, float, float]]:
@@ -875,10 +875,10 @@ def panel_solid(panel: Panel, thickness: float):
     faces (the strip is a chain of plane triangles), plane neighbours merged into one face,
     and a cylinder per hole. Where OCC cannot drill the faceted sheet validly, the holes are
     cut in the development instead, as polygons of :data:`HOLE_SIDES` sides, before the sheet
-    is carried onto the strip. (A sheet left with its faces as sewn, where OCC's merge fails,
-    is valid and reads back from STEP, but OCC's point classifier does not find all of its
-    holes: not made.) The solid is one that a STEP file gives back as itself
-    (:func:`_reads_back`)."""
+    is carried onto the strip. (A cut that comes out valid but as no solid is not given the
+    polygon holes instead: on the example's panel-LHEE-RHEE-04 OCC's point classifier then
+    misses some of them. The panel is not made.) The solid is one that a STEP file gives
+    back as itself (:func:`_reads_back`)."""
     return _reads_back(_one_solid(_made(panel, thickness), panel.id), panel.id)
 
 
@@ -960,17 +960,6 @@ def _valid(shape) -> bool:
     from OCP.BRepCheck import BRepCheck_Analyzer
 
     return BRepCheck_Analyzer(shape).IsValid()
-
-
-def _solids(shape) -> int:
-    from OCP.TopAbs import TopAbs_SOLID
-    from OCP.TopExp import TopExp_Explorer
-
-    exp, n = TopExp_Explorer(shape, TopAbs_SOLID), 0
-    while exp.More():
-        n += 1
-        exp.Next()
-    return n
 
 
 def _one_solid(shape, pid: str):
