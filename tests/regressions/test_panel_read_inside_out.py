@@ -8,28 +8,17 @@ same faces in another order in its shell until the sheet survives a STEP round t
 
 from __future__ import annotations
 
-import gzip
 from pathlib import Path
 
 import pytest
+
+from _brep import read_brep_gz
 
 DATA = Path(__file__).parent / "data" / "panel_read_inside_out.brep.gz"
 
 
 def _panel():
-    import tempfile
-
-    from build123d import Solid
-    from OCP.BRep import BRep_Builder
-    from OCP.BRepTools import BRepTools
-    from OCP.TopoDS import TopoDS_Shape
-
-    shape = TopoDS_Shape()
-    with tempfile.NamedTemporaryFile(suffix=".brep") as tmp:
-        tmp.write(gzip.decompress(DATA.read_bytes()))
-        tmp.flush()
-        assert BRepTools.Read_s(shape, tmp.name, BRep_Builder())
-    return Solid(shape)
+    return read_brep_gz(DATA)
 
 
 def _step_volume(solid, tmp_path) -> float:

@@ -5,26 +5,15 @@ turn of its sphere until the ring survives a STEP round trip."""
 
 from __future__ import annotations
 
-import gzip
 from pathlib import Path
+
+from _brep import read_brep_gz
 
 DATA = Path(__file__).parent / "data" / "ring_lost_in_step.brep.gz"
 
 
 def _ring():
-    import tempfile
-
-    from build123d import Solid
-    from OCP.BRep import BRep_Builder
-    from OCP.BRepTools import BRepTools
-    from OCP.TopoDS import TopoDS_Shape
-
-    shape = TopoDS_Shape()
-    with tempfile.NamedTemporaryFile(suffix=".brep") as tmp:
-        tmp.write(gzip.decompress(DATA.read_bytes()))
-        tmp.flush()
-        assert BRepTools.Read_s(shape, tmp.name, BRep_Builder())
-    return Solid(shape)
+    return read_brep_gz(DATA)
 
 
 def test_the_round_trip_check_sees_the_lost_face():
