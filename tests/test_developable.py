@@ -128,3 +128,62 @@ def test_a_hole_that_would_cut_its_edge_is_left_out_with_a_finding():
     outside = [f for f in notes if f.rule == "panel.hole_outside"]
     assert outside and all(f.location is not None and f.measured < f.limit for f in outside)
     assert all(len(p.holes) == 0 for p in panels)  # none drilled: each would have cut the edge
+
+
+def _parallel_rails(apart: float, length: float):
+    s = np.linspace(0.0, length, 25)
+    a = np.stack([s, np.zeros_like(s), np.zeros_like(s)], axis=1)
+    b = a + [0.0, apart, 0.0]
+    t = np.tile([1.0, 0, 0], (25, 1))
+    return developable_strip(s, a, t, s, b, t)
+
+
+def _rows(panel):
+    """A panel's holes, by the row they sit on: the edge they are nearer."""
+    y = panel.holes[:, 1] if len(panel.holes) else np.zeros(0)
+    lo, hi = panel.outline[:, 1].min(), panel.outline[:, 1].max()
+    return panel.holes[np.abs(y - lo) < np.abs(y - hi)], panel.holes[np.abs(y - lo) >= np.abs(y - hi)]
+
+
+def test_the_holes_of_a_narrow_panel_keep_their_spacing_by_sliding_along_their_rows():
+    """80 mm of sheet between rails 130 mm apart: the two rows of holes run 20 mm apart, so the
+    holes opposite each other would leave 9 mm of sheet between them; each of the second row
+    slides along it until it keeps the spacing, and none is lost."""
+    from scipy.spatial.distance import pdist
+
+    from fabkernel.parts.panel import PanelRules, panels_between
+
+    rules = PanelRules(min_width_mm=70.0)
+    assert rules.hole_spacing_mm == rules.edge_distance_mm + rules.hole_diameter_mm / 2.0
+    panels, notes = panels_between(("LA", "RA"), _parallel_rails(130.0, 1200.0), (20.0, 20.0), joints_at=np.array([]),
+                                   rules=rules, sheet_size=(1480.0, 2980.0), min_cold_bend_mm=1200.0)
+    (panel,) = panels
+    assert np.ptp(panel.outline[:, 1]) == pytest.approx(80.0, abs=0.1)
+    a, b = _rows(panel)
+    # each row as the pitch lays it out: 1200 mm less the ends' half joint gaps and edge
+    # distances, at most 300 mm apart
+    length = 1200.0 - 2 * (rules.joint_gap_mm / 2.0 + rules.edge_distance_mm)
+    want = math.ceil(length / rules.hole_pitch_mm) + 1
+    assert len(a) == len(b) == want
+    assert np.ptp(a[:, 1]) < 1e-6 and abs(a[0, 1] - b[0, 1]) == pytest.approx(20.0, abs=0.1)
+    assert pdist(panel.holes).min() >= rules.hole_spacing_mm - 1e-6
+    assert not [f for f in notes if f.rule == "panel.hole_spacing"]
+
+
+def test_a_hole_with_no_room_along_its_row_is_left_out_with_a_finding():
+    """The same rails over 100 mm: each row (30 mm) is shorter than the spacing and takes one
+    hole at its middle; the second row's, 20 mm from the first, has nowhere to go and is left
+    out, with its place."""
+    from scipy.spatial.distance import pdist
+
+    from fabkernel.parts.panel import PanelRules, panels_between
+
+    rules = PanelRules(min_width_mm=70.0)
+    panels, notes = panels_between(("LA", "RA"), _parallel_rails(130.0, 100.0), (20.0, 20.0), joints_at=np.array([]),
+                                   rules=rules, sheet_size=(1480.0, 2980.0), min_cold_bend_mm=1200.0)
+    (panel,) = panels
+    assert len(panel.holes) == 1
+    crowded = [f for f in notes if f.rule == "panel.hole_spacing"]
+    assert len(crowded) == 1 and crowded[0].measured == pytest.approx(20.0, abs=0.1) and crowded[0].location is not None
+    assert crowded[0].location[0] == pytest.approx(50.0, abs=0.5)  # the rows' middle, on the strip
+    assert len(pdist(panel.holes)) == 0

@@ -144,6 +144,25 @@ def test_every_hole_maps_between_the_panel_and_its_flat_pattern(panels):
     assert checked == sum(p.quantities["holes"] for p in build.model.family("panel")) > 100
 
 
+def test_no_two_holes_of_a_panel_come_nearer_than_the_spacing(panels):
+    """Read back from each panel's DXF: the drill circles' centres keep the edge distance plus
+    a radius between them (panel.hole_spacing), and each hole left out for want of room is a
+    located finding."""
+    from scipy.spatial.distance import pdist
+
+    build, out, _ = panels
+    rules = build.project.section("panels")
+    spacing = rules.edge_distance_mm + rules.hole_diameter_mm / 2.0
+    nearest = math.inf
+    for part in build.model.family("panel"):
+        _, holes, _, _ = _dxf_outline(out / "dxf" / "parts" / f"{part.id}.dxf")
+        if len(holes) > 1:
+            nearest = min(nearest, float(pdist(np.asarray(holes)[:, :2]).min()))
+    assert spacing <= nearest < math.inf
+    for f in build.findings_of("panel.hole_spacing"):
+        assert f.location is not None and f.measured < f.limit == pytest.approx(spacing)
+
+
 def test_twist_and_thermoforming_follow_the_rules(panels):
     """Per panel, the findings follow its measured twist and bend: over 5 deg fails, over 1 deg
     is thermoformed, a bend tighter than the sheet's cold bend is thermoformed."""

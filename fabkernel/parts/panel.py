@@ -12,7 +12,8 @@ development, exactly. All cutting is done in the development, where it is a plan
   on the tube axes), each joint between panels by half the joint gap;
 - a stretch where the rails come so close that less than the minimum width is left has no
   panel (a located finding), nor has one whose holes could not be drilled;
-- fixing holes along both long edges at a pitch and an edge distance.
+- fixing holes along both long edges at a pitch and an edge distance, none nearer another than
+  the edge distance plus a radius (where the rows run close, a hole slides along its row).
 
 The outline and holes are then carried onto the strip (triangle by triangle: an isometry), and
 the panel is made as a solid of the sheet thickness centred on the strip, with drilled holes.
@@ -52,6 +53,13 @@ class PanelRules:
     #: a stretch where less is left between the offset edges has no panel (two rows of fixings
     #: at the edge distance need at least twice it)
     min_width_mm: float = 80.0
+
+    @property
+    def hole_spacing_mm(self) -> float:
+        """The least distance between two hole centres: as much sheet between two holes as
+        between a hole and the edge (edge distance less a radius), so the bolt that tears out
+        of neither edge tears through to no neighbour."""
+        return self.edge_distance_mm + self.hole_diameter_mm / 2.0
 
 
 @dataclass(frozen=True)
@@ -455,21 +463,73 @@ def _opened(region, width: float):
     return inner.buffer(width / 2.0, join_style="mitre", mitre_limit=20.0).intersection(region)
 
 
-def _hole_row(region, rail, offset: float, rules: PanelRules) -> list[np.ndarray]:
-    """Holes along one long edge: on the line ``offset`` from the rail inside the region, at
-    ``edge_distance`` from every edge, evenly at most the pitch apart."""
+def _hole_row(region, rail, offset: float, rules: PanelRules):
+    """The line one long edge's holes go on (``offset`` from the rail, inside the region at
+    ``edge_distance`` from every edge), and the holes' places along it (mm): evenly at most the
+    pitch apart from end to end, or one hole at the middle of a row shorter than the hole
+    spacing. (None, []) where the region leaves no such line."""
     from shapely.geometry import LineString
 
     inner = region.buffer(-rules.edge_distance_mm, quad_segs=16)
     if inner.is_empty:
-        return []
+        return None, []
     line = rail.buffer(offset + rules.edge_distance_mm, quad_segs=32).exterior.intersection(inner.buffer(1e-6))
     parts = [g for g in getattr(line, "geoms", [line]) if isinstance(g, LineString) and not g.is_empty]
     if not parts:
-        return []
+        return None, []
     row = max(parts, key=lambda g: g.length)
+    if row.length < rules.hole_spacing_mm:
+        return row, [0.5 * row.length]
     n = max(1, int(math.ceil(row.length / rules.hole_pitch_mm)))
-    return [np.asarray(row.interpolate(f, normalized=True).coords[0]) for f in np.linspace(0.0, 1.0, n + 1)]
+    return row, list(np.linspace(0.0, row.length, n + 1))
+
+
+def _place_holes(rows, rules: PanelRules, fits) -> tuple[list[np.ndarray], list[tuple[np.ndarray, float]]]:
+    """The holes of both rows, none nearer another than the hole spacing. A hole that comes
+    too near one already placed (where the rows converge at a narrow end, or run close along a
+    narrow panel) slides along its own row to the nearest place, in 1 mm steps, that keeps the
+    spacing from every other hole, placed or still to come, without passing a neighbour of its
+    row, and where ``fits`` (a hole centre -> bool) allows; with no such place it is left out.
+    Returns the holes, and each one left out with its distance to the nearest hole."""
+    from scipy.spatial import cKDTree
+    from shapely.geometry import Point
+
+    s_min = rules.hole_spacing_mm
+    placed: list[np.ndarray] = []
+    left: list[tuple[np.ndarray, float]] = []
+
+    def clear(p, others):
+        return not others or float(np.min(np.linalg.norm(np.asarray(others) - p, axis=1))) >= s_min - 1e-9
+
+    for r, (row, at) in enumerate(rows):
+        if row is None:
+            continue
+        later = [np.asarray(line.interpolate(x).coords[0]) for line, xs in rows[r + 1:] if line is not None for x in xs]
+        for i, x in enumerate(at):
+            here = np.asarray(row.interpolate(x).coords[0])
+            mine = [np.asarray(row.interpolate(y).coords[0]) for y in at[i + 1:]]
+            if clear(here, placed):
+                placed.append(here)
+                continue
+            lo = at[i - 1] if i else 0.0
+            hi = at[i + 1] if i + 1 < len(at) else row.length
+            steps = np.arange(1.0, max(x - lo, hi - x) + 1.0)
+            found = None
+            for d in steps:
+                for y in (x - d, x + d):
+                    if lo <= y <= hi and (i == 0 or y - lo >= s_min) and (i + 1 == len(at) or hi - y >= s_min):
+                        p = np.asarray(row.interpolate(y).coords[0])
+                        if clear(p, placed) and clear(p, mine + later) and fits(p):
+                            found = p
+                            break
+                if found is not None:
+                    break
+            if found is None:
+                left.append((here, float(cKDTree(np.asarray(placed)).query(here)[0])))
+            else:
+                placed.append(found)
+                at[i] = float(row.project(Point(found)))
+    return placed, left
 
 
 def _tightest_bend(strip: Strip, k0: int, k1: int, window_mm: float = 150.0):
@@ -589,17 +649,33 @@ def panels_between(pair: tuple[str, str], strip: Strip, radii: tuple[float, floa
             if poly is None:
                 continue
             poly = orient(poly, 1.0)
-            holes = []
+
+            def where(h):
+                return tuple(strip.to_3d(h, (p0, p1))[0]) if strip.locate(h, (p0, p1))[0][0] >= 0 else None
+
+            room = poly.buffer(-rules.hole_diameter_mm / 2.0 - 1.0)
+
+            def drillable(h):
+                return room.contains(Point(h))
+
+            rows = []
             for rail, off in ((la, fa), (lb, fb)):  # the edges as cut, widened where they had to be
-                for h in _hole_row(poly, rail, off, rules):
-                    inside = poly.buffer(-rules.hole_diameter_mm / 2.0 - 1.0).contains(Point(h))
-                    if not inside:
+                row, at = _hole_row(poly, rail, off, rules)
+                keep = []
+                for x in at:
+                    h = np.asarray(row.interpolate(x).coords[0])
+                    if drillable(h):
+                        keep.append(x)
+                    else:
                         notes.append(Finding.of("panel.hole_outside", measured=float(poly.exterior.distance(Point(h))),
-                                                limit=rules.hole_diameter_mm / 2.0 + 1.0, parts=(pid,),
-                                                location=tuple(strip.to_3d(h, (p0, p1))[0]) if strip.locate(h, (p0, p1))[0][0] >= 0 else None,
+                                                limit=rules.hole_diameter_mm / 2.0 + 1.0, parts=(pid,), location=where(h),
                                                 advice="a fixing hole would cut the edge: left out"))
-                        continue
-                    holes.append(h)
+                rows.append((row, keep))
+            holes, crowded = _place_holes(rows, rules, drillable)
+            for h, d in crowded:
+                notes.append(Finding.of("panel.hole_spacing", measured=d, limit=rules.hole_spacing_mm, parts=(pid,),
+                                        location=where(h), advice="a fixing hole would come too near another and has no "
+                                        "room along its row: left out (one hole fixes the sheet there)"))
             holes_arr = np.asarray(holes, float).reshape(-1, 2)
             sel = strip.twist[p0:p1 + 1]
             kk = p0 + int(np.argmax(sel))
@@ -875,10 +951,11 @@ def panel_solid(panel: Panel, thickness: float):
     faces (the strip is a chain of plane triangles), plane neighbours merged into one face,
     and a cylinder per hole. Where OCC cannot drill the faceted sheet validly, the holes are
     cut in the development instead, as polygons of :data:`HOLE_SIDES` sides, before the sheet
-    is carried onto the strip. (A cut that comes out valid but as no solid is not given the
-    polygon holes instead: on the example's panel-LHEE-RHEE-04 OCC's point classifier then
-    misses some of them. The panel is not made.) The solid is one that a STEP file gives
-    back as itself (:func:`_reads_back`)."""
+    is carried onto the strip. (A cut that comes out valid but as more than one solid is not
+    given the polygon holes instead: OCC's point classifier can then miss some of them. The
+    panel is not made. Holes kept the spacing apart do not overlap, so their drills leave no
+    lens of sheet between them.) The solid is one that a STEP file gives back as itself
+    (:func:`_reads_back`)."""
     return _reads_back(_one_solid(_made(panel, thickness), panel.id), panel.id)
 
 
