@@ -163,6 +163,16 @@ FIT_FORCED_SLACK = 0.2
 #: The calm curve's weights, of the radius penalty and of the distance beyond the bands
 #: alike: one more than the pull's, for the bands.
 FIT_CALM_WEIGHTS = FIT_PULL_WEIGHTS + (1000.0,)
+#: The pull is a local descent: from the walker's curve it settles where the rounding lagged
+#: the movement, and pulling again from there gains little. The nearest curve is therefore
+#: sought in rounds (_nearest): the curve so far straightened within wide bands, this share of
+#: r_min (35 mm at 350) or its own distance plus a fifth of that, then pulled again. A round is
+#: kept if it lowers the pull's Huber sum, and the rounds go on while one lowers it by at
+#: least FIT_NEAREST_GAIN, FIT_NEAREST_ROUNDS at most. On the benchmark's 12 quick curves
+#: (r_min 350) the median deviation fell from 57 to 39 mm, for three times the time per fit.
+FIT_NEAREST_BAND = 0.1
+FIT_NEAREST_ROUNDS = 4
+FIT_NEAREST_GAIN = 0.005
 
 
 # --- results ---------------------------------------------------------------------------------
@@ -593,11 +603,40 @@ def _reseat(pb: _Problem, sp: _Spline, u0: np.ndarray, r_min: float) -> np.ndarr
 
 def _nearest(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.ndarray]:
     """The curve nearest the points that keeps r_min (whatever tol): the walker's rounded
-    curve, pulled back to the points."""
+    curve, pulled back to the points, then straightened and pulled again in rounds while that
+    brings it nearer (FIT_NEAREST_BAND)."""
     sp, u = _fit_rounded(pb, r_min, name)
+    sp, u = _pulled(pb, sp, u, r_min)
+    dev, u = _deviations(pb, sp, u)
+    cost = _huber_sum(dev, r_min)
+    wide = FIT_NEAREST_BAND * r_min
+    bending = FIT_BEAM_FACTOR * (FIT_CALM_SIGMA * r_min) ** 4 / pb.h
+    for _ in range(FIT_NEAREST_ROUNDS):
+        straight, u_s = _pull(pb, sp, u, r_min, band=np.maximum(wide, dev + FIT_FORCED_SLACK * wide), bending=bending)
+        sp2, u2 = _pulled(pb, straight, u_s, r_min)
+        if _rmin.violations(sp2, r_min).any():
+            break
+        dev2, u2 = _deviations(pb, sp2, u2)
+        cost2 = _huber_sum(dev2, r_min)
+        if cost2 >= cost:
+            break
+        gain = 1.0 - cost2 / cost
+        sp, u, dev, cost = sp2, u2, dev2, cost2
+        if gain < FIT_NEAREST_GAIN:
+            break
+    return sp, u
+
+
+def _pulled(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float) -> tuple[_Spline, np.ndarray]:
     sp, u = _pull(pb, sp, u, r_min)
     # the pull moves the curve farther than its projection steps follow a point's foot
     return sp, pb.correct(sp, _reseat(pb, sp, u, r_min), steps=4)
+
+
+def _huber_sum(dev: np.ndarray, r_min: float) -> float:
+    """What the pull makes small: squares up to FIT_PULL_HUBER * r_min, linear beyond."""
+    c = FIT_PULL_HUBER * r_min
+    return float(np.where(dev <= c, dev * dev, c * (2.0 * dev - c)).sum())
 
 
 def _pull(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, band: np.ndarray | None = None,
