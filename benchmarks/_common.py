@@ -1,4 +1,5 @@
-"""Shared bits of the benchmarks: where the recordings are, and timing."""
+"""Shared bits of the benchmarks: where the recordings are, timing, and the measurements of a
+curve that go through OCC rather than through the fit that made it."""
 
 from __future__ import annotations
 
@@ -31,3 +32,57 @@ def best_of(fn, repeats: int = 5) -> tuple[float, float, object]:
         result = fn()
         times.append(time.perf_counter() - t)
     return statistics.median(times), min(times), result
+
+
+# --- curves measured on their OCC edges --------------------------------------------------------
+def edge_curve(edge):
+    from OCP.BRep import BRep_Tool
+
+    return BRep_Tool.Curve_s(edge.wrapped, 0.0, 1.0)
+
+
+def edge_samples(edge, n: int):
+    """``n`` points of the edge, evenly in its parameter, by OCC's adaptor."""
+    import numpy as np
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+
+    ad = BRepAdaptor_Curve(edge.wrapped)
+    u = np.linspace(ad.FirstParameter(), ad.LastParameter(), n)
+    out = np.empty((n, 3))
+    for i, x in enumerate(u):
+        p = ad.Value(float(x))
+        out[i] = (p.X(), p.Y(), p.Z())
+    return out
+
+
+def dense_samples(edge, n_points: int):
+    """Samples dense enough to measure ``n_points`` points against: 40 per pole, 20 per
+    point, 4000 at least."""
+    return edge_samples(edge, max(40 * edge_curve(edge).NbPoles(), 20 * n_points, 4000))
+
+
+def edge_deviation(edge, P, project_above: float = 0.0, samples=None):
+    """Distance of each point to the edge: the nearest of dense samples (an upper bound), then
+    OCC's projection onto the curve for each point farther than ``project_above`` mm."""
+    import numpy as np
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnCurve
+    from OCP.gp import gp_Pnt
+    from scipy.spatial import cKDTree
+
+    X = dense_samples(edge, len(P)) if samples is None else samples
+    d, _ = cKDTree(X).query(P)
+    curve = edge_curve(edge)
+    for i in np.flatnonzero(d > project_above):
+        pr = GeomAPI_ProjectPointOnCurve(gp_Pnt(*map(float, P[i])), curve)
+        if pr.NbPoints() > 0:
+            d[i] = min(d[i], pr.LowerDistance())
+    return d
+
+
+def turning_deg(X) -> float:
+    """Total turning of a polyline (degrees): the sum of the angles between its chords."""
+    import numpy as np
+
+    a = np.diff(X, axis=0)
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    return float(np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a[1:], a[:-1]), -1.0, 1.0)).sum()))

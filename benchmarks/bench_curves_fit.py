@@ -14,7 +14,8 @@ OCC curve + KD-tree (an upper bound), refined with GeomAPI_ProjectPointOnCurve n
 
 from __future__ import annotations
 
-from _common import mocap_dir
+from _common import edge_curve, mocap_dir
+from _common import edge_deviation as _edge_deviation
 from fabkernel.motion import thesis_points
 
 import sys
@@ -34,38 +35,9 @@ _thesis_points = thesis_points  # fabkernel.motion: cleaned and decimated as in 
 
 
 # --- independent measurements ----------------------------------------------------------------
-def edge_curve(edge):
-    from OCP.BRep import BRep_Tool
-
-    return BRep_Tool.Curve_s(edge.wrapped, 0.0, 1.0)
-
-
-def edge_samples(edge, n: int) -> np.ndarray:
-    from OCP.BRepAdaptor import BRepAdaptor_Curve
-
-    ad = BRepAdaptor_Curve(edge.wrapped)
-    u = np.linspace(ad.FirstParameter(), ad.LastParameter(), n)
-    out = np.empty((n, 3))
-    for i, x in enumerate(u):
-        p = ad.Value(float(x))
-        out[i] = (p.X(), p.Y(), p.Z())
-    return out
-
-
 def edge_deviation(edge, P: np.ndarray, tol: float) -> np.ndarray:
-    """Distance of each point to the edge: KD-tree on dense samples, projected where close to tol."""
-    from OCP.GeomAPI import GeomAPI_ProjectPointOnCurve
-    from OCP.gp import gp_Pnt
-
-    curve = edge_curve(edge)
-    n = max(40 * curve.NbPoles(), 20 * len(P), 4000)
-    X = edge_samples(edge, n)
-    d, _ = cKDTree(X).query(P)
-    for i in np.flatnonzero(d > 0.8 * tol):
-        pr = GeomAPI_ProjectPointOnCurve(gp_Pnt(*map(float, P[i])), curve)
-        if pr.NbPoints() > 0:
-            d[i] = min(d[i], pr.LowerDistance())
-    return d
+    """Distance of each point to the edge, projected onto the curve where near tol."""
+    return _edge_deviation(edge, P, project_above=0.8 * tol)
 
 
 def global_smoothing(P: np.ndarray, r_min: float):

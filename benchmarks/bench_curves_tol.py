@@ -18,51 +18,23 @@ curve; the tol 25 curve turning less in all than the tol 5 one; the median devia
 
 from __future__ import annotations
 
-from _common import mocap_dir
+from _common import dense_samples, edge_deviation, mocap_dir, turning_deg
 from fabkernel.motion import thesis_points
 
 import sys
 import time
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 R_MIN = 350.0
 TOLS = (5.0, 25.0)
 CLIP = 300  # points (about 10 s at the thesis's 30 Hz)
 
 
-def _samples(edge, n):
-    from OCP.BRepAdaptor import BRepAdaptor_Curve
-
-    ad = BRepAdaptor_Curve(edge.wrapped)
-    u = np.linspace(ad.FirstParameter(), ad.LastParameter(), n)
-    out = np.empty((n, 3))
-    for i, x in enumerate(u):
-        p = ad.Value(float(x))
-        out[i] = (p.X(), p.Y(), p.Z())
-    return out
-
-
 def deviation(edge, P):
-    from OCP.BRep import BRep_Tool
-    from OCP.GeomAPI import GeomAPI_ProjectPointOnCurve
-    from OCP.gp import gp_Pnt
-
-    c = BRep_Tool.Curve_s(edge.wrapped, 0.0, 1.0)
-    X = _samples(edge, max(40 * c.NbPoles(), 20 * len(P), 4000))
-    d, _ = cKDTree(X).query(P)
-    for i in range(len(P)):
-        pr = GeomAPI_ProjectPointOnCurve(gp_Pnt(*map(float, P[i])), c)
-        if pr.NbPoints():
-            d[i] = min(d[i], pr.LowerDistance())
-    return d, X
-
-
-def turning_deg(X):
-    a = np.diff(X, axis=0)
-    a /= np.linalg.norm(a, axis=1, keepdims=True)
-    return float(np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a[1:], a[:-1]), -1.0, 1.0)).sum()))
+    """(distance of every point to the edge, the dense samples it was measured on)."""
+    X = dense_samples(edge, len(P))
+    return edge_deviation(edge, P, samples=X), X
 
 
 def main(quick: bool = False) -> int:
