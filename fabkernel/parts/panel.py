@@ -215,6 +215,24 @@ def _region(strip: Strip, k0: int, k1: int, ra: float, rb: float, rules: PanelRu
     return region, la, lb
 
 
+def _onto_triangles(X: np.ndarray, t3: np.ndarray, n: np.ndarray):
+    """Points ``X`` (P, 3) against the plane triangles ``t3`` (T, 3, 3) of unit normals ``n``:
+    each point's signed offset from each triangle's plane, and its foot's coordinates along the
+    triangle's two edges from its first corner (barycentric l1, l2), all (P, T)."""
+    v0, e1, e2 = t3[:, 0], t3[:, 1] - t3[:, 0], t3[:, 2] - t3[:, 0]
+    off = np.einsum("ptd,td->pt", X[:, None, :] - v0[None], n)
+    q = X[:, None, :] - off[..., None] * n[None] - v0[None]
+    d11, d12, d22 = np.sum(e1 * e1, 1), np.sum(e1 * e2, 1), np.sum(e2 * e2, 1)
+    q1, q2 = np.einsum("ptd,td->pt", q, e1), np.einsum("ptd,td->pt", q, e2)
+    den = d11 * d22 - d12 * d12
+    return off, (d22 * q1 - d12 * q2) / den, (d11 * q2 - d12 * q1) / den
+
+
+def _developed(t2: np.ndarray, pi: np.ndarray, ti: np.ndarray, l1: np.ndarray, l2: np.ndarray) -> np.ndarray:
+    """The feet (point pi on triangle ti, by :func:`_onto_triangles`) in the development."""
+    return t2[ti, 0] + l1[pi, ti, None] * (t2[ti, 1] - t2[ti, 0]) + l2[pi, ti, None] * (t2[ti, 2] - t2[ti, 0])
+
+
 def _footprints(strip: Strip, k0: int, k1: int, others, gap: float, half_t: float):
     """Where other tubes pass through or beside the sheet between rulings k0 and k1: per tube,
     the part of the development within its radius plus ``gap`` (and half the sheet) of its
@@ -235,19 +253,12 @@ def _footprints(strip: Strip, k0: int, k1: int, others, gap: float, half_t: floa
         if not near.any():
             continue
         P = pts[near]
-        v0, e1, e2 = t3[:, 0], t3[:, 1] - t3[:, 0], t3[:, 2] - t3[:, 0]
-        off = np.einsum("ptd,td->pt", P[:, None, :] - v0[None], n)
-        q = P[:, None, :] - off[..., None] * n[None] - v0[None]
-        d11, d12, d22 = np.sum(e1 * e1, 1), np.sum(e1 * e2, 1), np.sum(e2 * e2, 1)
-        q1, q2 = np.einsum("ptd,td->pt", q, e1), np.einsum("ptd,td->pt", q, e2)
-        den = d11 * d22 - d12 * d12
-        l1 = (d22 * q1 - d12 * q2) / den
-        l2 = (d11 * q2 - d12 * q1) / den
+        off, l1, l2 = _onto_triangles(P, t3, n)
         inside = (l1 >= -0.02) & (l2 >= -0.02) & (l1 + l2 <= 1.02) & (np.abs(off) < reach)
-        discs = []
-        for pi, ti in zip(*np.nonzero(inside)):
-            c2 = t2[ti, 0] + l1[pi, ti] * (t2[ti, 1] - t2[ti, 0]) + l2[pi, ti] * (t2[ti, 2] - t2[ti, 0])
-            discs.append(Point(c2).buffer(float(np.sqrt(reach * reach - off[pi, ti] ** 2)), quad_segs=16))
+        pi, ti = np.nonzero(inside)
+        feet = _developed(t2, pi, ti, l1, l2)
+        discs = [Point(c2).buffer(float(np.sqrt(reach * reach - off[p, t] ** 2)), quad_segs=16)
+                 for p, t, c2 in zip(pi, ti, feet)]
         if discs:
             k = int(np.argmin(np.abs(off[inside])))
             out.append((name, unary_union(discs), tuple(float(c) for c in P[np.nonzero(inside)[0][k]])))
@@ -345,20 +356,15 @@ def _in_sheet(strip: Strip, X: np.ndarray, within: tuple[int, int], region, half
     t3, t2, n = strip.triangles3()[k0:k1], strip.triangles2()[k0:k1], strip.normals()[k0:k1]
     if not len(X) or not len(t3):
         return False
-    v0, e1, e2 = t3[:, 0], t3[:, 1] - t3[:, 0], t3[:, 2] - t3[:, 0]
-    off = np.einsum("ptd,td->pt", X[:, None, :] - v0[None], n)
-    q = X[:, None, :] - off[..., None] * n[None] - v0[None]
-    d11, d12, d22 = np.sum(e1 * e1, 1), np.sum(e1 * e2, 1), np.sum(e2 * e2, 1)
-    q1, q2 = np.einsum("ptd,td->pt", q, e1), np.einsum("ptd,td->pt", q, e2)
-    den = d11 * d22 - d12 * d12
-    l1, l2 = (d22 * q1 - d12 * q2) / den, (d11 * q2 - d12 * q1) / den
+    off, l1, l2 = _onto_triangles(X, t3, n)
     # a foot a little off its triangle counts too: beside a fold a corner of the other sheet
     # may lie over the plane's extension, within reach of the sheet's edge
-    slack = -reach / np.sqrt(np.minimum(d11, d22))
+    e1, e2 = t3[:, 1] - t3[:, 0], t3[:, 2] - t3[:, 0]
+    slack = -reach / np.sqrt(np.minimum(np.sum(e1 * e1, 1), np.sum(e2 * e2, 1)))
     pi, ti = np.nonzero((l1 >= slack) & (l2 >= slack) & (l1 + l2 <= 1.0 - slack) & (np.abs(off) <= half_t + reach))
     if not len(pi):
         return False
-    c2 = t2[ti, 0] + l1[pi, ti, None] * (t2[ti, 1] - t2[ti, 0]) + l2[pi, ti, None] * (t2[ti, 2] - t2[ti, 0])
+    c2 = _developed(t2, pi, ti, l1, l2)
     near = shapely.distance(shapely.points(c2), shapely.polygons(t2[ti])) <= reach
     return bool(shapely.contains_xy(region.buffer(reach), c2[near, 0], c2[near, 1]).any())
 
