@@ -168,8 +168,10 @@ FIT_CALM_WEIGHTS = FIT_PULL_WEIGHTS + (1000.0,)
 #: sought in rounds (_nearest): the curve so far straightened within wide bands, this share of
 #: r_min (35 mm at 350) or its own distance plus a fifth of that, then pulled again. A round is
 #: kept if it lowers the pull's Huber sum, and the rounds go on while one lowers it by at
-#: least FIT_NEAREST_GAIN, FIT_NEAREST_ROUNDS at most. On the benchmark's 12 quick curves
-#: (r_min 350) the median deviation fell from 57 to 39 mm, for three times the time per fit.
+#: least FIT_NEAREST_GAIN, FIT_NEAREST_ROUNDS at most. On bench_curves_tol's 82 curves
+#: (r_min 350) the median deviation at tol 5 fell from 63 to 45 mm (the walker's: 70), the
+#: tol 5 curve became nearer than the tol 25 one on the mean on 81 curves instead of 70, and
+#: a fit took 2.6 times as long.
 FIT_NEAREST_BAND = 0.1
 FIT_NEAREST_ROUNDS = 4
 FIT_NEAREST_GAIN = 0.005
