@@ -377,7 +377,8 @@ def test_tol_decides_how_calm_a_rounded_curve_is():
 def test_real_rounded_curve_is_the_nearest_r_min_allows(recordings, label):
     """At r_min 350 (the example's), 85_02's heel and knee turn tighter than r_min over most
     of their length. The curve is the nearest that keeps r_min, where the walker's rounded
-    path alone lags the movement: its median deviation is at most 0.75 of the walker's. At
+    path alone lags the movement: its median deviation is at most 0.55 of the walker's (the
+    walker's curve pulled once gave 0.52-0.64; sought in rounds it gives 0.43-0.49). At
     tol 5 and 25 no point is farther than its band (tol, or the nearest curve's distance and a
     fifth of tol), and the smaller tol gives the nearer curve on the whole."""
     from fabkernel.curves._bspline import _to_edge
@@ -394,7 +395,7 @@ def test_real_rounded_curve_is_the_nearest_r_min_allows(recordings, label):
         dev[tol] = d = occ_deviation(c.edge, P, tol)
         band = np.maximum(tol, floor + FIT_FORCED_SLACK * tol)
         assert np.all(d <= band + 0.05), (tol, (d - band).max())
-        assert np.median(d) <= 0.75 * np.median(d_walk), (tol, np.median(d), np.median(d_walk))
+        assert np.median(d) <= 0.55 * np.median(d_walk), (tol, np.median(d), np.median(d_walk))
     assert dev[5.0].mean() <= dev[25.0].mean()
 
 
