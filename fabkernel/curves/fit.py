@@ -612,7 +612,7 @@ def _nearest(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.ndarray
     dev, u = _deviations(pb, sp, u)
     cost = _huber_sum(dev, r_min)
     wide = FIT_NEAREST_BAND * r_min
-    bending = FIT_BEAM_FACTOR * (FIT_CALM_SIGMA * r_min) ** 4 / pb.h
+    bending = _calm_bending(pb, r_min)
     for _ in range(FIT_NEAREST_ROUNDS):
         straight, u_s = _pull(pb, sp, u, r_min, band=np.maximum(wide, dev + FIT_FORCED_SLACK * wide), bending=bending)
         sp2, u2 = _pulled(pb, straight, u_s, r_min)
@@ -828,8 +828,12 @@ def _calm(pb: _Problem, near: _Spline, u_n: np.ndarray, band: np.ndarray, r_min:
     with a point counting only by how far it lies beyond FIT_CALM_INSET of its band (more
     each round). Where the bands leave room the curve straightens; where they do not it stays
     at their edge; r_min is held by the same radius penalty."""
-    bending = FIT_BEAM_FACTOR * (FIT_CALM_SIGMA * r_min) ** 4 / pb.h
-    return _pull(pb, near, u_n, r_min, band=band - FIT_CALM_INSET * pb.tol, bending=bending)
+    return _pull(pb, near, u_n, r_min, band=band - FIT_CALM_INSET * pb.tol, bending=_calm_bending(pb, r_min))
+
+
+def _calm_bending(pb: _Problem, r_min: float) -> float:
+    """The bending weight of a calm curve: a smoothing length of FIT_CALM_SIGMA * r_min."""
+    return FIT_BEAM_FACTOR * (FIT_CALM_SIGMA * r_min) ** 4 / pb.h
 
 
 def _relax(pb: _Problem, near: _Spline, u_n: np.ndarray, r_min: float) -> tuple[_Spline, np.ndarray]:
