@@ -507,35 +507,48 @@ def _place_holes(rows, rules: PanelRules, fits) -> tuple[list[np.ndarray], list[
     def clear(p, others):
         return not others or float(np.min(np.linalg.norm(np.asarray(others) - p, axis=1))) >= s_min - 1e-9
 
+    def point(line, x):
+        return np.asarray(line.interpolate(x).coords[0])
+
     for r, (row, at) in enumerate(rows):
         if row is None:
             continue
-        later = [np.asarray(line.interpolate(x).coords[0]) for line, xs in rows[r + 1:] if line is not None for x in xs]
         for i, x in enumerate(at):
-            here = np.asarray(row.interpolate(x).coords[0])
-            mine = [np.asarray(row.interpolate(y).coords[0]) for y in at[i + 1:]]
+            here = point(row, x)
             if clear(here, placed):
                 placed.append(here)
                 continue
+            # the holes still to come, of this row and the next, where they were laid out
+            ahead = [point(row, y) for y in at[i + 1:]] + [point(line, y) for line, ys in rows[r + 1:] if line is not None
+                                                           for y in ys]
             lo = at[i - 1] if i else 0.0
             hi = at[i + 1] if i + 1 < len(at) else row.length
-            steps = np.arange(1.0, max(x - lo, hi - x) + 1.0)
-            found = None
-            for d in steps:
-                for y in (x - d, x + d):
-                    if lo <= y <= hi and (i == 0 or y - lo >= s_min) and (i + 1 == len(at) or hi - y >= s_min):
-                        p = np.asarray(row.interpolate(y).coords[0])
-                        if clear(p, placed) and clear(p, mine + later) and fits(p):
-                            found = p
-                            break
-                if found is not None:
-                    break
+
+            def take(y):
+                if (i and y - lo < s_min) or (i + 1 < len(at) and hi - y < s_min):
+                    return None
+                p = point(row, y)
+                return p if clear(p, placed) and clear(p, ahead) and fits(p) else None
+
+            found = _slide(x, lo, hi, take)
             if found is None:
                 left.append((here, float(cKDTree(np.asarray(placed)).query(here)[0])))
             else:
                 placed.append(found)
                 at[i] = float(row.project(Point(found)))
     return placed, left
+
+
+def _slide(x: float, lo: float, hi: float, take):
+    """What ``take`` gives at the place nearest ``x``, in 1 mm steps either way within
+    [lo, hi], where it gives something; None where it gives nothing anywhere."""
+    for d in np.arange(1.0, max(x - lo, hi - x) + 1.0):
+        for y in (x - d, x + d):
+            if lo <= y <= hi:
+                found = take(y)
+                if found is not None:
+                    return found
+    return None
 
 
 def _tightest_bend(strip: Strip, k0: int, k1: int, window_mm: float = 150.0):
