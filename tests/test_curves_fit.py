@@ -399,6 +399,34 @@ def test_real_rounded_curve_is_the_nearest_r_min_allows(recordings, label):
     assert dev[5.0].mean() <= dev[25.0].mean()
 
 
+@pytest.mark.slow
+def test_a_smaller_tol_never_gives_a_farther_or_calmer_curve(recordings):
+    """HDM's left elbow at r_min 350 (its first 300 points, 10 s of the dance): r_min forces
+    the curve off the movement over most of it. At tol 2, 5, 10 and 25 every point stays in
+    its band, and as tol grows the mean distance of the points to the curve (OCC's
+    projection of every point) never falls and the total turning (OCC's chords) never rises.
+    Before the calm curves were made on a ladder of tolerances, tol 5's curve was farther
+    from this elbow than tol 25's (60.63 against 60.45 mm on the mean). (Here no calmer
+    curve is found at all: every rung of the ladder turns more than the nearest curve, so
+    every tol gives the nearest curve; the knob acting is held by
+    test_tol_decides_how_calm_a_rounded_curve_is and bench_curves_tol.)"""
+    P = np.asarray(recordings["HDM_mm_01-02_03_120.c3d"]["LELB"], float)[:300]
+    floor = _nearest_deviation(P, 350.0)
+    seen = []
+    for tol in (2.0, 5.0, 10.0, 25.0):
+        c = fit(P, tol=tol, r_min=350.0, name=f"LELB {tol:g}")
+        assert occ_min_radius(c.edge)[0] >= 350.0 * (1 - 1e-9)
+        d = occ_deviation(c.edge, P, 0.0)
+        band = np.maximum(tol, floor + FIT_FORCED_SLACK * tol)
+        assert np.all(d <= band + 0.05), (tol, (d - band).max())
+        assert c.report.max_dev == pytest.approx(d.max(), abs=1e-3)
+        seen.append((tol, d.mean(), occ_turning_deg(c.edge)))
+    for (t0, m0, a0), (t1, m1, a1) in zip(seen[:-1], seen[1:]):
+        # a micrometre and a thousandth of a degree: what OCC's projection and chords leave
+        assert m1 >= m0 - 1e-3, f"tol {t1:g} is nearer on the mean than tol {t0:g}: {m1:.4f} < {m0:.4f} mm"
+        assert a1 <= a0 + 1e-3, f"tol {t1:g} turns more than tol {t0:g}: {a1:.3f} > {a0:.3f} deg"
+
+
 def test_translated_curve_is_the_same_curve_moved():
     """A lifted design curve is exact: its poles and every point move by the offset, its knots
     and report stay."""

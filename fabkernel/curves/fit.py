@@ -21,11 +21,15 @@ Algorithm (all numerics in numpy/scipy, OCC only stores the result):
    curvature (:func:`_pull`), the same whatever ``tol``. Where the movement is gentler than
    ``r_min`` that curve comes back onto it; spans it leaves too tight take the rounded
    curve's poles back.
-4. What ``tol`` decides there (:func:`_relax`): each point may lie within ``tol``, or, where
-   the nearest curve is farther (what ``r_min`` forces), within that distance plus a fifth
-   of ``tol``; inside those bands the curve is made calmer, straightened at a smoothing
-   length of ``r_min / 2``. No point is ever farther than its band: a smaller ``tol`` never
-   allows a farther curve, a larger one a calmer. The points beyond ``tol`` are reported as
+4. What ``tol`` decides there (:func:`_calm_ladder`): how calm the curve may be. For a
+   tolerance t each point may lie within t, or, where the nearest curve is farther (what
+   ``r_min`` forces), within that distance plus a fifth of t. Calm curves are made inside
+   those bands, straightened at a smoothing length of ``r_min / 2``, on a fixed ladder of t
+   (1 to 256 mm in steps of sqrt 2), each rung from the one below, whatever ``tol`` was
+   asked; ``tol`` says how far up the ladder the curve may go. So every ``tol`` chooses
+   among the same curves, and a smaller ``tol`` never gives a calmer curve nor one farther
+   from the points on the mean, a larger one never a less calm. No
+   point is ever farther than its band. The points beyond ``tol`` are reported as
    :class:`ForcedStretch` es: there no curve keeping ``r_min`` (that the pull finds) comes
    within ``tol``.
 5. Both guarantees are verified on the final curve: deviation by projecting every point
@@ -147,14 +151,14 @@ FIT_PULL_FAIR = 0.1
 FIT_PULL_BLEND_ROUNDS = 40
 FIT_PULL_BLEND_FLOOR = 0.05
 FIT_PULL_BLEND_STEP = 0.25
-#: Rounds of _relax at most; with halved shares a pole's is gone after five, so this is a
+#: Rounds of _relax at most (on every rung of the ladder); with halved shares a pole's is gone after five, so this is a
 #: guard, and the nearest curve is the answer if it is reached.
 FIT_RELAX_ROUNDS = 60
 #: _calm's bending penalty has a smoothing length of this share of r_min: features shorter
 #: than a bend radius are what a calmer curve leaves out.
 FIT_CALM_SIGMA = 0.5
-#: The calm curve counts a point from this share of tol inside its band, so that the blend
-#: in _relax has little left to take back.
+#: A calm curve counts a point from this share of its rung's tolerance inside its band, so
+#: that the blend in _relax has little left to take back.
 FIT_CALM_INSET = 0.1
 #: Where r_min forces the curve off the movement, it may lie this share of tol farther than
 #: the nearest curve: room for the calm curve to pass (the nearest curve's own distance is
@@ -175,6 +179,20 @@ FIT_CALM_WEIGHTS = FIT_PULL_WEIGHTS + (1000.0,)
 FIT_NEAREST_BAND = 0.1
 FIT_NEAREST_ROUNDS = 4
 FIT_NEAREST_GAIN = 0.005
+#: What tol decides where r_min shapes the curve is how calm it may be, and the calm curves
+#: are made on this ladder of tolerances (mm, steps of sqrt 2), each from the one before,
+#: whatever tol was asked: a tol takes the calmest rung that keeps within its bands. Every
+#: tol then chooses from the same curves, and a smaller tol can never take a calmer or a
+#: farther one (_calm_ladder). Above the top rung tol makes no calmer curve.
+FIT_CALM_LADDER_MM = tuple(2.0 ** (j / 2) for j in range(17))
+#: A rung is taken only if it is calmer than the rung taken before it by this share of its
+#: turning, and no nearer the points on the mean (means that agree to FIT_LADDER_SAME_MM
+#: count as equal).
+FIT_LADDER_CALMER = 1e-3
+FIT_LADDER_SAME_MM = 1e-6
+#: Sample spacing (mm of parameter, about arc length) of the search for each point's nearest
+#: place on a rung (_distances).
+FIT_LADDER_SAMPLE_MM = 2.0
 
 
 # --- results ---------------------------------------------------------------------------------
@@ -502,7 +520,9 @@ def fit(
     """Fit an exact B-spline design curve to cleaned trajectory points.
 
     points: (N, 3) mm, N >= 4. tol: max distance points -> curve (mm), guaranteed except in
-    the reported forced stretches. r_min: min radius of curvature (mm), guaranteed along the
+    the reported forced stretches; where r_min shapes the curve, tol also decides how calm it
+    is, on a fixed ladder of tolerances (FIT_CALM_LADDER_MM): a smaller tol never gives a
+    calmer curve nor one farther on the mean. r_min: min radius of curvature (mm), guaranteed along the
     whole curve (GeometryError otherwise). periodic: the points go round a closed loop; the
     result is a truly periodic B-spline. tube_radius: if given, r_min must exceed it.
     """
@@ -525,7 +545,7 @@ def fit(
         # the movement turns tighter than r_min: the curve nearest it that keeps r_min, made
         # as calm as tol lets it
         sp, u = _nearest(pb, float(r_min), name)
-        sp, u = _relax(pb, sp, u, float(r_min))
+        sp, u = _calm_ladder(pb, sp, u, float(r_min))
 
     dev, u = _deviations(pb, sp, u)
     if r_min is None and dev.max() > tol:
@@ -543,11 +563,15 @@ def fit(
             raise GeometryError(_rmin_message(name, sp, pb, u, j, r_min))
     table = _arc_length_table(sp)
     forced = _forced_stretches(dev, u, tol, sp, table) if r_min is not None else ()
+    # the figures reported are the distances to the nearest place on the curve, which
+    # anyone measuring the edge finds; dev, the projection near each point's own parameter,
+    # is an upper bound on them and marks the forced stretches
+    dist = np.minimum(_distances(sp, pb.X), dev)
     report = FitReport(
         name=name,
         poles=int(len(sp.P)),
-        max_dev=float(dev.max()),
-        p95_dev=float(np.percentile(dev, 95)),
+        max_dev=float(dist.max()),
+        p95_dev=float(np.percentile(dist, 95)),
         min_radius=float(rad[0]),
         forced=forced,
         tol=tol,
@@ -650,7 +674,7 @@ def _pull(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, band: np.ndarr
     (its knots stay) move to the least-squares fit of the points, Huber-weighted beyond
     FIT_PULL_HUBER * r_min, against a penalty on the sampled curvature beyond
     1 / (FIT_PULL_RADIUS_MARGIN * r_min) and a faint bending energy. Nothing here depends on
-    tol: the curve comes back to the movement as close as r_min lets it, and _relax then
+    tol: the curve comes back to the movement as close as r_min lets it, and _calm_ladder then
     measures every point's band against it. (Pulling only the points beyond 0.9 tol, tried
     first, let a larger tol win some points at others' cost: on nine clips at r_min 350 the
     tol 5 curve was farther than the tol 25 one at 6-57 % of the points.) Spans the penalty
@@ -822,13 +846,14 @@ def _halve(alpha: np.ndarray, hit: np.ndarray, periodic: bool) -> np.ndarray:
     return alpha
 
 
-def _calm(pb: _Problem, near: _Spline, u_n: np.ndarray, band: np.ndarray, r_min: float) -> tuple[_Spline, np.ndarray]:
+def _calm(pb: _Problem, near: _Spline, u_n: np.ndarray, band: np.ndarray, r_min: float,
+          inset: float) -> tuple[_Spline, np.ndarray]:
     """A calmer curve than the nearest, as far as the bands let it: the same pull, from the
     nearest curve, with a bending energy of smoothing length FIT_CALM_SIGMA * r_min, and
     with a point counting only by how far it lies beyond FIT_CALM_INSET of its band (more
     each round). Where the bands leave room the curve straightens; where they do not it stays
     at their edge; r_min is held by the same radius penalty."""
-    return _pull(pb, near, u_n, r_min, band=band - FIT_CALM_INSET * pb.tol, bending=_calm_bending(pb, r_min))
+    return _pull(pb, near, u_n, r_min, band=band - inset, bending=_calm_bending(pb, r_min))
 
 
 def _calm_bending(pb: _Problem, r_min: float) -> float:
@@ -836,22 +861,99 @@ def _calm_bending(pb: _Problem, r_min: float) -> float:
     return FIT_BEAM_FACTOR * (FIT_CALM_SIGMA * r_min) ** 4 / pb.h
 
 
-def _relax(pb: _Problem, near: _Spline, u_n: np.ndarray, r_min: float) -> tuple[_Spline, np.ndarray]:
+def _calm_ladder(pb: _Problem, near: _Spline, u_n: np.ndarray, r_min: float) -> tuple[_Spline, np.ndarray]:
     """What tol decides where r_min has already shaped the curve: how calm it may be.
 
-    The nearest curve (``_pull``) hugs the points as closely as r_min lets it and is the same
-    whatever tol. Each point gets a band: tol, or, where the nearest curve is farther (there
-    r_min forces the curve away), that distance plus FIT_FORCED_SLACK * tol.
-    ``_calm`` straightens the curve inside the bands; then around every point outside its
-    band, and every span tighter than r_min, the calm curve's poles go back towards the
-    nearest curve's (same knots; shares halved, faded from pole to pole) until neither is
-    left. The nearest curve itself is inside every band and keeps r_min, so this ends, and no
-    point is ever farther from the result than its band: a smaller tol never allows a farther
-    curve, a larger one a calmer.
+    The nearest curve (``_nearest``) hugs the points as closely as r_min lets it and is the
+    same whatever tol. For a tolerance t each point has a band: t, or, where the nearest
+    curve is farther (there r_min forces the curve away), that distance plus
+    FIT_FORCED_SLACK * t. The bands of a smaller t lie inside those of a larger one.
+
+    The calm curves are made on FIT_CALM_LADDER_MM, not at tol: rung tau is made calm within
+    tau's bands (``_relax``) from the rung below it, the first from the nearest curve. The
+    ladder is the same for every tol; tol only says how far up it goes: every rung up to tol
+    keeps within tol's bands, and above tol the climb goes on while a rung still does. The
+    curve returned is the last rung on the way that was calmer than the one taken before it
+    and no nearer the points on the mean (the nearest curve is the first taken). A larger
+    tol climbs at least as far, so it takes the same curve or a later one: no less calm and
+    no nearer the points on the whole, whatever the data.
+
+    The worst point is not held so: where r_min forces the curve far off, a calmer curve may
+    cut across the deepest forced stretch and come nearer its worst point than the nearest
+    curve does (the nearest curve is nearest on the whole, not at every point). Holding the
+    max distance as well froze the ladder at its first rungs on some recordings (HDM LFHD:
+    every calmer rung came up to 1.7 mm nearer the worst of 177 mm), so tol would have done
+    nothing there; the 95th percentile behaves the same.
     """
     dev_n, u_n = _deviations(pb, near, u_n)
-    band = np.maximum(pb.tol, dev_n + FIT_FORCED_SLACK * pb.tol)
-    calm, u_c = _calm(pb, near, u_n, band, r_min)
+    tol_band = np.maximum(pb.tol, dev_n + FIT_FORCED_SLACK * pb.tol)
+    best, u_best, taken = near, u_n, _ladder_measures(pb, near)
+    cur, u_cur = near, u_n
+    for tau in FIT_CALM_LADDER_MM:
+        band = np.maximum(tau, dev_n + FIT_FORCED_SLACK * tau)
+        sp, u = _relax(pb, cur, u_cur, band, r_min, FIT_CALM_INSET * tau)
+        dev, u = _deviations(pb, sp, u)
+        if tau > pb.tol and (dev > tol_band).any():
+            break
+        cur, u_cur = sp, u
+        m = _ladder_measures(pb, sp)
+        if m[1] <= taken[1] * (1.0 - FIT_LADDER_CALMER) and m[0] >= taken[0] - FIT_LADDER_SAME_MM:
+            best, u_best, taken = sp, u, m
+    return best, u_best
+
+
+def _ladder_measures(pb: _Problem, sp: _Spline) -> tuple[float, float]:
+    """(mean distance of the points to the curve (mm), each to the nearest place on the whole
+    curve (_distances); total turning (rad))."""
+    return (float(_distances(sp, pb.X).mean()), _turning(sp))
+
+
+def _distances(sp: _Spline, X: np.ndarray, step: float = FIT_LADDER_SAMPLE_MM) -> np.ndarray:
+    """Each point's distance to the nearest place on the whole curve: the nearest of samples
+    ``step`` apart in the parameter (about arc length), then Newton steps within a sample
+    spacing of it. (The projection in _deviations follows a point's own parameter, which in a
+    tight rounded turn may settle on a farther branch: an upper bound, not the distance.)"""
+    from scipy.spatial import cKDTree
+
+    a, b = sp.breaks[0], sp.breaks[-1]
+    us = np.linspace(a, b, max(int(np.ceil((b - a) / step)), 1) + 1)
+    _, j = cKDTree(sp(us)).query(X)
+    u = us[j]
+    for _ in range(4):
+        r = sp(u) - X
+        d1, d2 = sp(u, 1), sp(u, 2)
+        H = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
+        H = np.where(H > 1e-12, H, np.einsum("ij,ij->i", d1, d1) + 1e-12)
+        un = sp.wrap(np.clip(u - np.einsum("ij,ij->i", r, d1) / H, us[j] - step, us[j] + step))
+        u = np.where(np.linalg.norm(sp(un) - X, axis=1) <= np.linalg.norm(r, axis=1), un, u)
+    return np.linalg.norm(sp(u) - X, axis=1)
+
+
+def _turning(sp: _Spline, per_span: int = 8) -> float:
+    """Total turning of the curve (rad): the integral of curvature over arc length, by
+    Gauss-Legendre on every span."""
+    g, w = np.polynomial.legendre.leggauss(per_span)
+    b = sp.breaks
+    h = np.diff(b)
+    uq = (b[:-1, None] + 0.5 * h[:, None] * (g[None, :] + 1.0)).ravel()
+    wq = (0.5 * h[:, None] * w[None, :]).ravel()
+    d1, d2 = sp(uq, 1), sp(uq, 2)
+    speed2 = np.maximum(np.einsum("ij,ij->i", d1, d1), 1e-300)
+    return float((np.linalg.norm(np.cross(d1, d2), axis=1) / speed2 * wq).sum())
+
+
+def _relax(pb: _Problem, near: _Spline, u_n: np.ndarray, band: np.ndarray, r_min: float,
+           inset: float) -> tuple[_Spline, np.ndarray]:
+    """The curve ``near`` made as calm as ``band`` (mm, per point) lets it; ``near`` must
+    keep r_min and lie within the bands.
+
+    ``_calm`` straightens the curve inside the bands (counting a point from ``inset`` inside
+    its band); then around every point outside its band, and every span tighter than r_min,
+    the calm curve's poles go back towards ``near``'s (same knots; shares halved, faded from
+    pole to pole) until neither is left. ``near`` itself is inside every band and keeps
+    r_min, so this ends, and no point is ever farther from the result than its band.
+    """
+    calm, u_c = _calm(pb, near, u_n, band, r_min, inset)
     alpha = np.ones(near.n_poles)  # each pole's share of the calm curve
     for _ in range(FIT_RELAX_ROUNDS):
         sp = near.with_poles(near.P + alpha[:, None] * (calm.P - near.P))
