@@ -13,7 +13,8 @@ Reported per set: median and mean deviation, share of points within tol, share i
 stretches, total turning, and the share of points where the tol 5 curve is farther than the
 tol 25 one. Targets: the tol 5 curve nearer than the tol 25 one on the whole (mean) on every
 curve; the tol 25 curve turning less in all than the tol 5 one; the median deviation at most
-0.8 x the baseline's.
+0.8 x the baseline's. Also reported: on how many curves the tol 5 curve's worst point is no
+farther than the tol 25 one's (fit() does not hold this; see curves/fit.py::_calm_ladder).
 """
 
 from __future__ import annotations
@@ -109,13 +110,15 @@ def _table(rows):
                 f"{np.mean(d <= 25):6.1%} {forced:7.1%} {turn:8.0f} {secs:6.1f}"
             )
         near = sum(r[5.0][0].mean() <= r[25.0][0].mean() + 1e-9 for r in g)
+        near_max = sum(r[5.0][0].max() <= r[25.0][0].max() + 1e-3 for r in g)
         calmer = sum(r[25.0][1] <= r[5.0][1] for r in g)
         excess = np.concatenate([r[5.0][0] - r[25.0][0] for r in g])
         farther = np.mean(excess > 0.1)
         worse = excess[excess > 0.1]
         med5 = np.median(np.concatenate([r[5.0][0] for r in g]))
         print(
-            f"  tol 5 nearer on the whole (mean): {near}/{len(g)} curves (target all); tol 25 turning no more: "
+            f"  tol 5 nearer on the whole (mean): {near}/{len(g)} curves (target all); at the worst point (no target): "
+            f"{near_max}/{len(g)}; tol 25 turning no more: "
             f"{calmer}/{len(g)} (target all); median at tol 5 / walker: {med5 / base_med:.2f} (target <= 0.8); "
             f"points where tol 5 is farther than tol 25 by over 0.1 mm: {farther:.1%}"
             + (f" (by {np.median(worse):.1f} mm at the median, {worse.max():.1f} at most)" if len(worse) else "")

@@ -186,10 +186,9 @@ FIT_NEAREST_GAIN = 0.005
 #: farther one (_calm_ladder). Above the top rung tol makes no calmer curve.
 FIT_CALM_LADDER_MM = tuple(2.0 ** (j / 2) for j in range(17))
 #: A rung is taken only if it is calmer than the rung taken before it by this share of its
-#: turning, and no nearer the points on the mean (means that agree to FIT_LADDER_SAME_MM
-#: count as equal).
+#: turning (less would be within what two ways of measuring turning differ by), and no
+#: nearer the points on the mean.
 FIT_LADDER_CALMER = 1e-3
-FIT_LADDER_SAME_MM = 1e-6
 #: Sample spacing (mm of parameter, about arc length) of the search for each point's nearest
 #: place on a rung (_distances).
 FIT_LADDER_SAMPLE_MM = 2.0
@@ -897,7 +896,7 @@ def _calm_ladder(pb: _Problem, near: _Spline, u_n: np.ndarray, r_min: float) -> 
             break
         cur, u_cur = sp, u
         m = _ladder_measures(pb, sp)
-        if m[1] <= taken[1] * (1.0 - FIT_LADDER_CALMER) and m[0] >= taken[0] - FIT_LADDER_SAME_MM:
+        if m[1] <= taken[1] * (1.0 - FIT_LADDER_CALMER) and m[0] >= taken[0]:
             best, u_best, taken = sp, u, m
     return best, u_best
 
