@@ -13,7 +13,8 @@ Algorithm (all numerics in numpy/scipy, OCC only stores the result):
    rounded geometrically (:mod:`fabkernel.curves._pursuit`): a walker whose heading turns no
    faster than 1 / r_min follows the cleaned points, starts tight turns early enough to round
    them on their inside, and is back on the movement soon after. Its path, averaged so the
-   curvature ramps, is fitted within ``tol / 2`` on even knots ``r_min / 4`` apart. Should the
+   curvature ramps, is fitted within 0.5 mm on even knots ``r_min / 4`` apart (whatever
+   ``tol``, so that what follows is the same for every ``tol``). Should the
    spline still overshoot the radius, the walk is repeated with a wider radius; a local
    smoothing penalty is the last resort. That curve keeps ``r_min`` but lags the movement by
    5-15 mm even where it is gentle, so it is only the start: its poles are then pulled to
@@ -179,6 +180,12 @@ FIT_CALM_WEIGHTS = FIT_PULL_WEIGHTS + (1000.0,)
 FIT_NEAREST_BAND = 0.1
 FIT_NEAREST_ROUNDS = 4
 FIT_NEAREST_GAIN = 0.005
+#: The rounded curve the nearest curve starts from is fitted to the walker's path as for this
+#: tol (mm), whatever tol was asked, so that the nearest curve, and every rung of the ladder
+#: made from it, is the same for every tol. (The rounded path is gentle, and its even knots
+#: r_min / 4 apart already hold it: on 16 benchmark curves at r_min 350 the rounded curve
+#: came out the same, pole for pole, for tol 1, 5, 25 and 100.)
+FIT_NEAREST_TOL_MM = 1.0
 #: What tol decides where r_min shapes the curve is how calm it may be, and the calm curves
 #: are made on this ladder of tolerances (mm, steps of sqrt 2), each from the one before,
 #: whatever tol was asked: a tol takes the calmest rung that keeps within its bands. Every
@@ -581,11 +588,12 @@ def fit(
     return DesignCurve(edge=edge, report=report, _spline=sp)
 
 
-def _fit_rounded(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.ndarray]:
-    """Fit the rounded path; walk again with a wider radius while the spline's own overshoot
-    still breaks r_min, and smooth locally only as the last resort."""
+def _fit_rounded(pb: _Problem, r_min: float, name: str, tol: float | None = None) -> tuple[_Spline, np.ndarray]:
+    """Fit the rounded path (within FIT_ROUND_KEEP of ``tol``, pb.tol if not given); walk again
+    with a wider radius while the spline's own overshoot still breaks r_min, and smooth
+    locally only as the last resort."""
     for margin in FIT_ROUND_MARGINS:
-        pt, idx, e = _rounded_problem(pb, r_min, margin)
+        pt, idx, e = _rounded_problem(pb, r_min, margin, pb.tol if tol is None else tol)
         far = e > FIT_ROUND_LOST * r_min
         if far.any() or len(pt.X) < pt.k + 1:
             i = int(np.flatnonzero(far)[0]) if far.any() else 0
@@ -630,7 +638,7 @@ def _nearest(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.ndarray
     """The curve nearest the points that keeps r_min (whatever tol): the walker's rounded
     curve, pulled back to the points, then straightened and pulled again in rounds while that
     brings it nearer (FIT_NEAREST_BAND)."""
-    sp, u = _fit_rounded(pb, r_min, name)
+    sp, u = _fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM)
     sp, u = _pulled(pb, sp, u, r_min)
     dev, u = _deviations(pb, sp, u)
     cost = _huber_sum(dev, r_min)
@@ -987,7 +995,7 @@ def _nearest_in_window(S: np.ndarray, X: np.ndarray, start: np.ndarray, reach: i
     return cand[rows, best], np.sqrt(d2[rows, best])
 
 
-def _rounded_problem(pb: _Problem, r_min: float, margin: float) -> tuple[_Problem, np.ndarray, np.ndarray]:
+def _rounded_problem(pb: _Problem, r_min: float, margin: float, tol: float) -> tuple[_Problem, np.ndarray, np.ndarray]:
     """The turn-limited pursuit path as fit targets, to be met within FIT_ROUND_KEEP * tol.
 
     Where the path stays within the other (1 - FIT_ROUND_KEEP) * tol of a point -- wherever
@@ -1027,7 +1035,7 @@ def _rounded_problem(pb: _Problem, r_min: float, margin: float) -> tuple[_Proble
     if not ok.all():
         index = np.interp(index, np.arange(len(T)), np.cumsum(ok) - 1)
         T = T[ok]
-    return _Problem(T, pb.k, pb.periodic, FIT_ROUND_KEEP * pb.tol), index, e
+    return _Problem(T, pb.k, pb.periodic, FIT_ROUND_KEEP * tol), index, e
 
 
 def _rmin_message(name, sp, pb, u, span, r_min) -> str:
