@@ -345,6 +345,25 @@ def _check_inputs(points, tol, r_min, degree, name, tube_radius):
 
 
 # --- the fit ---------------------------------------------------------------------------------
+def _span_gauss(breaks: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights of order ``n`` on every knot span, in span order."""
+    g, w = np.polynomial.legendre.leggauss(n)
+    h = np.diff(breaks)
+    uq = (breaks[:-1, None] + 0.5 * h[:, None] * (g[None, :] + 1.0)).ravel()
+    return uq, (0.5 * h[:, None] * w[None, :]).ravel()
+
+
+def _newton_foot(sp: _Spline, X: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One Newton step of each point's foot on the curve from parameter ``u``: (the step in
+    u, each point's distance to its foot at ``u``). The caller bounds the step and keeps it
+    only where it brings the foot nearer."""
+    r = sp(u) - X
+    d1, d2 = sp(u, 1), sp(u, 2)
+    H = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
+    H = np.where(H > 1e-12, H, np.einsum("ij,ij->i", d1, d1) + 1e-12)
+    return -np.einsum("ij,ij->i", r, d1) / H, np.linalg.norm(r, axis=1)
+
+
 class _Problem:
     """Data, parameters and penalty weights of one fit."""
 
@@ -376,13 +395,11 @@ class _Problem:
         """Least squares + per-span bending penalty ``lam`` (mm^3 per span)."""
         A = sp.design(u)
         # Gauss-Legendre on each span, exact for |B''|^2 of the degree
-        g, gw = np.polynomial.legendre.leggauss(max(self.k - 1, 1))
-        b = sp.breaks
-        hs = np.diff(b)
-        uq = (b[:-1, None] + 0.5 * hs[:, None] * (g[None, :] + 1.0)).ravel()
-        wq = (0.5 * hs[:, None] * gw[None, :]).ravel()
+        nq = max(self.k - 1, 1)
+        uq, wq = _span_gauss(sp.breaks, nq)
+        hs = np.diff(sp.breaks)
         lam_tot = lam + FIT_RIDGE * hs**3  # smoothing length ~ RIDGE^(1/4) * span width
-        wq = wq * np.repeat(lam_tot, len(g))
+        wq = wq * np.repeat(lam_tot, nq)
         D2 = sp.design_d2(uq)
         G = D2.T @ sps.diags(wq) @ D2
         N = (A.T @ A + G).tocsc()
@@ -400,19 +417,11 @@ class _Problem:
         """Newton steps projecting each point on the curve near its current parameter."""
         X = self.X
         for _ in range(steps):
-            c = sp(u)
-            d1 = sp(u, 1)
-            d2 = sp(u, 2)
-            r = c - X
-            g = np.einsum("ij,ij->i", r, d1)
-            H = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
-            H = np.where(H > 1e-12, H, np.einsum("ij,ij->i", d1, d1) + 1e-12)
-            du = -g / H
+            du, dist = _newton_foot(sp, X, u)
             # stay within the point's own stretch of the movement: half the data spacing
             du = np.clip(du, -self.du_max, self.du_max)
             un = sp.wrap(u + du)
-            better = np.linalg.norm(sp(un) - X, axis=1) <= np.linalg.norm(r, axis=1)
-            u = np.where(better, un, u)
+            u = np.where(np.linalg.norm(sp(un) - X, axis=1) <= dist, un, u)
         return u
 
     def residual(self, sp: _Spline, u: np.ndarray) -> np.ndarray:
@@ -705,9 +714,7 @@ def _pull(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, band: np.ndarr
     uc = np.r_[(b[:-1, None] + hs[:, None] * s[None, :]).ravel(), b[-1]]
     D1 = sp.design_deriv(uc, 1).tocsr()
     D2 = sp.design_deriv(uc, 2).tocsr()
-    g, gw = np.polynomial.legendre.leggauss(2)
-    uq = (b[:-1, None] + 0.5 * hs[:, None] * (g[None, :] + 1.0)).ravel()
-    wq = (0.5 * hs[:, None] * gw[None, :]).ravel()
+    uq, wq = _span_gauss(b, 2)
     lam = (FIT_PULL_FAIR * hub) ** 2 * r_min if bending is None else bending
     F = (sps.diags(np.sqrt(lam * wq)) @ sp.design_d2(uq)).tocsr()
     nd, nc, nf = len(X), len(uc), F.shape[0]
@@ -927,23 +934,16 @@ def _distances(sp: _Spline, X: np.ndarray, step: float = FIT_LADDER_SAMPLE_MM) -
     _, j = cKDTree(sp(us)).query(X)
     u = us[j]
     for _ in range(4):
-        r = sp(u) - X
-        d1, d2 = sp(u, 1), sp(u, 2)
-        H = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
-        H = np.where(H > 1e-12, H, np.einsum("ij,ij->i", d1, d1) + 1e-12)
-        un = sp.wrap(np.clip(u - np.einsum("ij,ij->i", r, d1) / H, us[j] - step, us[j] + step))
-        u = np.where(np.linalg.norm(sp(un) - X, axis=1) <= np.linalg.norm(r, axis=1), un, u)
+        du, dist = _newton_foot(sp, X, u)
+        un = sp.wrap(np.clip(u + du, us[j] - step, us[j] + step))
+        u = np.where(np.linalg.norm(sp(un) - X, axis=1) <= dist, un, u)
     return np.linalg.norm(sp(u) - X, axis=1)
 
 
 def _turning(sp: _Spline, per_span: int = 8) -> float:
     """Total turning of the curve (rad): the integral of curvature over arc length, by
     Gauss-Legendre on every span."""
-    g, w = np.polynomial.legendre.leggauss(per_span)
-    b = sp.breaks
-    h = np.diff(b)
-    uq = (b[:-1, None] + 0.5 * h[:, None] * (g[None, :] + 1.0)).ravel()
-    wq = (0.5 * h[:, None] * w[None, :]).ravel()
+    uq, wq = _span_gauss(sp.breaks, per_span)
     d1, d2 = sp(uq, 1), sp(uq, 2)
     speed2 = np.maximum(np.einsum("ij,ij->i", d1, d1), 1e-300)
     return float((np.linalg.norm(np.cross(d1, d2), axis=1) / speed2 * wq).sum())
