@@ -13,9 +13,9 @@ Algorithm (all numerics in numpy/scipy, OCC only stores the result):
    rounded geometrically (:mod:`fabkernel.curves._pursuit`): a walker whose heading turns no
    faster than 1 / r_min follows the cleaned points, starts tight turns early enough to round
    them on their inside, and is back on the movement soon after. Its path, averaged so the
-   curvature ramps, is fitted within 0.5 mm on even knots ``r_min / 4`` apart (whatever
-   ``tol``, so that what follows is the same for every ``tol``). Should the
-   spline still overshoot the radius, the walk is repeated with a wider radius; a local
+   curvature ramps, is fitted within 0.5 mm on even knots ``r_min / 4`` apart, whatever
+   ``tol``, so that what follows is the same for every ``tol``. Should the spline still
+   overshoot the radius, the walk is repeated with a wider radius; a local
    smoothing penalty is the last resort. That curve keeps ``r_min`` but lags the movement by
    5-15 mm even where it is gentle, so it is only the start: its poles are then pulled to
    the curve nearest the points (Huber least squares) under a penalty on the sampled
@@ -29,8 +29,8 @@ Algorithm (all numerics in numpy/scipy, OCC only stores the result):
    (1 to 256 mm in steps of sqrt 2), each rung from the one below, whatever ``tol`` was
    asked; ``tol`` says how far up the ladder the curve may go. So every ``tol`` chooses
    among the same curves, and a smaller ``tol`` never gives a calmer curve nor one farther
-   from the points on the mean, a larger one never a less calm. No
-   point is ever farther than its band. The points beyond ``tol`` are reported as
+   from the points on the mean. No point is ever farther than its band. The points beyond
+   ``tol`` are reported as
    :class:`ForcedStretch` es: there no curve keeping ``r_min`` (that the pull finds) comes
    within ``tol``.
 5. Both guarantees are verified on the final curve: deviation by projecting every point
@@ -152,8 +152,8 @@ FIT_PULL_FAIR = 0.1
 FIT_PULL_BLEND_ROUNDS = 40
 FIT_PULL_BLEND_FLOOR = 0.05
 FIT_PULL_BLEND_STEP = 0.25
-#: Rounds of _relax at most (on every rung of the ladder); with halved shares a pole's is gone after five, so this is a
-#: guard, and the nearest curve is the answer if it is reached.
+#: Rounds of _relax at most, on every rung of the ladder; with halved shares a pole's is gone
+#: after five, so this is a guard, and the rung below is the answer if it is reached.
 FIT_RELAX_ROUNDS = 60
 #: _calm's bending penalty has a smoothing length of this share of r_min: features shorter
 #: than a bend radius are what a calmer curve leaves out.
@@ -537,8 +537,8 @@ def fit(
     points: (N, 3) mm, N >= 4. tol: max distance points -> curve (mm), guaranteed except in
     the reported forced stretches; where r_min shapes the curve, tol also decides how calm it
     is, on a fixed ladder of tolerances (FIT_CALM_LADDER_MM): a smaller tol never gives a
-    calmer curve nor one farther on the mean. r_min: min radius of curvature (mm), guaranteed along the
-    whole curve (GeometryError otherwise). periodic: the points go round a closed loop; the
+    calmer curve nor one farther on the mean. r_min: min radius of curvature (mm),
+    guaranteed along the whole curve (GeometryError otherwise). periodic: the points go round a closed loop; the
     result is a truly periodic B-spline. tube_radius: if given, r_min must exceed it.
     """
     P = _check_inputs(points, tol, r_min, degree, name, tube_radius)
@@ -895,9 +895,9 @@ def _calm_ladder(pb: _Problem, near: _Spline, u_n: np.ndarray, r_min: float) -> 
     The worst point is not held so: where r_min forces the curve far off, a calmer curve may
     cut across the deepest forced stretch and come nearer its worst point than the nearest
     curve does (the nearest curve is nearest on the whole, not at every point). Holding the
-    max distance as well froze the ladder at its first rungs on some recordings (HDM LFHD:
-    every calmer rung came up to 1.7 mm nearer the worst of 177 mm), so tol would have done
-    nothing there; the 95th percentile behaves the same.
+    max distance and the 95th percentile as well froze the ladder at its first rungs: on
+    HDM LFHD every rung from 2.8 mm on comes nearer the worst point (by up to 1.7 mm of
+    177), and 3 of bench_curves_tol's 12 quick curves got the same curve at tol 5, 10 and 25.
     """
     dev_n, u_n = _deviations(pb, near, u_n)
     tol_band = np.maximum(pb.tol, dev_n + FIT_FORCED_SLACK * pb.tol)
