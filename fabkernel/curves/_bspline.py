@@ -79,7 +79,31 @@ class _Spline:
 
     def design_deriv(self, u: np.ndarray, nu: int) -> sps.csr_matrix:
         """Basis values of the ``nu``-th derivative (nu <= k) at ``u`` (sparse)."""
+        return self._fold_cols(self._design_coef(u, nu))
+
+    def local_basis(self, u: np.ndarray, nu: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """The k + 1 basis functions (or their ``nu``-th derivatives) that can be non-zero at
+        each ``u``: (first (n,), values (n, k + 1)), value p belonging to scipy coefficient
+        ``first + p``, that is pole ``fold[first + p]``. ``first`` is the knot span of ``u``
+        (clamped and periodic knots alike have k knots before the first break)."""
+        u = self.wrap(np.asarray(u, float))
+        first = self.span_of(u)
+        M = self._design_coef(u, nu).tocsr()
+        rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
+        p = M.indices - first[rows]
+        inside = (p >= 0) & (p <= self.k)
+        if np.any(M.data[~inside] != 0.0):  # pragma: no cover - a basis outside its span
+            raise GeometryError("B-spline basis has support outside its knot span")
+        vals = np.zeros((len(u), self.k + 1))
+        np.add.at(vals, (rows[inside], p[inside]), M.data[inside])
+        return first, vals
+
+    def _design_coef(self, u: np.ndarray, nu: int) -> sps.csr_matrix:
+        """Basis values of the ``nu``-th derivative at ``u``, one column per scipy coefficient
+        (before the periodic fold)."""
         k, t = self.k, self.t
+        if nu == 0:
+            return BSpline.design_matrix(self.wrap(u), t, k).tocsr()
         n = len(t) - k - 1
         D = sps.identity(n, format="csr")
         tk, kk = t, k
@@ -96,7 +120,7 @@ class _Spline:
             B = BSpline.design_matrix(u, tk, 0)
         else:
             B = BSpline.design_matrix(u, tk, kk)
-        return self._fold_cols(B @ D)
+        return (B @ D).tocsr()
 
     def span_of(self, u: np.ndarray) -> np.ndarray:
         b = self.breaks

@@ -681,6 +681,89 @@ def _huber_sum(dev: np.ndarray, r_min: float) -> float:
     return float(np.where(dev <= c, dev * dev, c * (2.0 * dev - c)).sum())
 
 
+class _Normal:
+    """The normal equations (J^T J + mu I) x = rhs of the pull's least squares, made span by
+    span and solved as a band.
+
+    The unknowns are the poles' coordinates, pole j's coordinate a at 3 j + a. A row of J
+    whose basis values start at scipy coefficient s (its knot span) touches the unknowns of
+    poles s .. s + k only, so J^T J is a sum of 3 (k + 1) square blocks, one per knot span,
+    each on the diagonal. For an open curve that is a band of half-width 3 k + 2, which a
+    banded Cholesky solves in time linear in the poles; forming J, then J^T J, then a
+    general sparse LU of it took most of a fit's time before (on HDM's 820-point left elbow
+    at r_min 127 mm, 40 of 70 s). A periodic curve's last poles are also its first, so its
+    blocks wrap round the corners: that matrix is solved as a sparse one.
+    """
+
+    def __init__(self, sp: _Spline):
+        self.k = sp.k
+        self.w = 3 * (sp.k + 1)  # the side of a span's block
+        self.S = len(sp.breaks) - 1  # knot spans
+        self.n = 3 * sp.n_poles  # unknowns
+        self.periodic = sp.periodic
+        # each block's unknowns: local 3 p + a is coefficient first + p, coordinate a
+        loc = np.arange(self.w)
+        self._p, self._a = loc // 3, loc % 3
+        if sp.periodic:
+            g = 3 * sp.fold[np.arange(self.S)[:, None] + self._p[None, :]] + self._a[None, :]  # (S, w)
+            self._rows = np.repeat(g, self.w, axis=1).ravel()
+            self._cols = np.tile(g, (1, self.w)).ravel()
+        else:
+            i, j = np.tril_indices(self.w)
+            self._i, self._j = i, j
+            col = 3 * np.arange(self.S)[:, None] + j[None, :]  # (S, pairs)
+            self._band = ((i - j)[None, :] * self.n + col).ravel()
+
+    def scalar_blocks(self, first: np.ndarray, vals: np.ndarray, weight: np.ndarray) -> np.ndarray:
+        """(S, k+1, k+1): per span, the sum of weight * b b^T over the rows of that span
+        (the same for the three coordinates)."""
+        k1 = self.k + 1
+        outer = (weight[:, None, None] * vals[:, :, None] * vals[:, None, :]).reshape(len(first), -1)
+        idx = (first[:, None] * k1 * k1 + np.arange(k1 * k1)[None, :]).ravel()
+        return np.bincount(idx, outer.ravel(), minlength=self.S * k1 * k1).reshape(self.S, k1, k1)
+
+    def expand(self, scalar: np.ndarray) -> np.ndarray:
+        """(S, k+1, k+1) scalar blocks -> (S, w, w): the same block on every coordinate."""
+        out = np.zeros((self.S, self.w, self.w))
+        for a in range(3):
+            out[:, a::3, a::3] = scalar
+        return out
+
+    def add_vector_rows(self, blocks: np.ndarray, first: np.ndarray, vals: np.ndarray, g: np.ndarray) -> None:
+        """Add to ``blocks`` (S, w, w), per span, the sum of h h^T over rows whose Jacobian is
+        the basis values times the direction g (coordinate a of pole first + p: vals[p] * g[a]).
+        ``first`` must be sorted."""
+        if not len(first):
+            return
+        h = (vals[:, :, None] * g[:, None, :]).reshape(len(first), self.w)
+        # the rows of each span side by side (padded with zero rows), then one small matrix
+        # product per span: H^T H
+        new = np.r_[True, first[1:] != first[:-1]]
+        group = np.cumsum(new) - 1
+        starts = np.flatnonzero(new)
+        slot = np.arange(len(first)) - starts[group]
+        H = np.zeros((len(starts), int(slot.max()) + 1, self.w))
+        H[group, slot] = h
+        blocks[first[starts]] += np.matmul(H.transpose(0, 2, 1), H)
+
+    def solve(self, blocks: np.ndarray, mu: float, rhs: np.ndarray) -> np.ndarray:
+        from scipy.linalg import LinAlgError, solveh_banded
+
+        if self.periodic:
+            M = sps.coo_matrix((blocks.ravel(), (self._rows, self._cols)), shape=(self.n, self.n)).tocsc()
+            return np.asarray(spsolve(M + mu * sps.identity(self.n, format="csc"), rhs))
+        ab = np.bincount(self._band, blocks[:, self._i, self._j].ravel(), minlength=self.w * self.n)
+        ab = ab.reshape(self.w, self.n)
+        ab[0] += mu
+        try:
+            return solveh_banded(ab, rhs, lower=True, check_finite=False)
+        except LinAlgError:  # pragma: no cover - J^T J + mu I is positive definite; rounding
+            full = sps.diags([ab[d, : self.n - d] for d in range(self.w)], list(range(0, -self.w, -1)),
+                             shape=(self.n, self.n))
+            full = (full + sps.triu(full.T, 1)).tocsc()
+            return np.asarray(spsolve(full, rhs))
+
+
 def _pull(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, band: np.ndarray | None = None,
           bending: float | None = None) -> tuple[_Spline, np.ndarray]:
     """The curve nearest the points that keeps r_min, found from the rounded curve.
@@ -717,22 +800,15 @@ def _pull(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, band: np.ndarr
     uq, wq = _span_gauss(b, 2)
     lam = (FIT_PULL_FAIR * hub) ** 2 * r_min if bending is None else bending
     F = (sps.diags(np.sqrt(lam * wq)) @ sp.design_d2(uq)).tocsr()
-    nd, nc, nf = len(X), len(uc), F.shape[0]
-    eye = sps.identity(3 * m, format="csc")
-    rows = [3 * nd, nc, nc, 3 * nf]  # residual blocks: points, |c''|, speed, bending
-    offs = np.r_[0, np.cumsum(rows)]
-
-    def block(M, vals, row0, per_coord):
-        """Jacobian entries of a block: M[i, j] * vals[i, a] at column 3 j + a, in row
-        row0 + 3 i + a (per_coord: one row per coordinate) or row0 + i."""
-        r, c, v = [], [], []
-        for a in range(3):
-            r.append(row0 + (3 * M.row + a if per_coord else M.row))
-            c.append(3 * M.col + a)
-            v.append(M.data * vals[M.row, a])
-        return np.concatenate(r), np.concatenate(c), np.concatenate(v)
+    # the Jacobian's rows, each as its local basis values (k + 1 poles from its span's first)
+    L1, L2 = sp.local_basis(uc, 1), sp.local_basis(uc, 2)
+    fq, vq = sp.local_basis(uq, 2)
+    normal = _Normal(sp)
+    fair_blocks = normal.scalar_blocks(fq, vq, lam * wq)  # the same in every step
 
     def residuals(Q, A, t0, weight):
+        """The residual blocks (points, |c''|, speed, bending) as the cost sees them, and
+        what the normal equations need of them."""
         rv = A @ Q - X
         d = np.linalg.norm(rv, axis=1)
         # Huber: a point's residual vector is scaled so that its square grows like 2 c d
@@ -747,30 +823,33 @@ def _pull(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, band: np.ndarr
         a2 = D2 @ Q
         n2 = np.linalg.norm(a2, axis=1)
         along = np.einsum("ij,ij->i", a1, t0)
-        res = np.concatenate([
-            (wd[:, None] * rv).ravel(),
-            weight * np.maximum(n2 * r_t / v_lo**2 - 1.0, 0.0),
-            weight * np.maximum(1.0 - along / v_lo, 0.0),
-            (F @ Q).ravel(),
-        ])
-        return res, (wd, a2, n2, along)
+        r_rad = weight * np.maximum(n2 * r_t / v_lo**2 - 1.0, 0.0)
+        r_spd = weight * np.maximum(1.0 - along / v_lo, 0.0)
+        r_fair = F @ Q
+        cost = float((wd * wd * d * d).sum() + r_rad @ r_rad + r_spd @ r_spd + (r_fair * r_fair).sum())
+        return cost, (rv, wd, a2, n2, r_rad, r_spd, r_fair)
 
-    def jacobian(A, aux, t0, weight):
-        wd, a2, n2, along = aux
-        # the Huber scale is held fixed in the step (as in reweighted least squares)
-        gb = np.where((n2 * r_t / v_lo**2 > 1.0)[:, None], a2 / np.maximum(n2, 1e-300)[:, None], 0.0)
-        ga = np.where((along < v_lo)[:, None], -t0, 0.0)
-        parts = [
-            block(A.tocoo(), np.repeat(wd[:, None], 3, axis=1), offs[0], True),
-            block(D2o, gb * (weight * r_t / v_lo**2), offs[1], False),
-            block(D1o, ga * (weight / v_lo), offs[2], False),
-            fair,
-        ]
-        r, c, v = (np.concatenate([q[i] for q in parts]) for i in range(3))
-        return sps.csr_matrix((v, (r, c)), shape=(offs[-1], 3 * m))
+    def step_of(A, first, vals, aux, t0, weight, mu):
+        """The damped Gauss-Newton step: (J^T J + mu I) x = -J^T r, the Huber scale held
+        fixed in the step (as in reweighted least squares)."""
+        rv, wd, a2, n2, r_rad, r_spd, r_fair = aux
+        c_rad, c_spd = weight * r_t / v_lo**2, weight / v_lo
+        on_r = r_rad > 0.0
+        on_s = r_spd > 0.0
+        g_rad = a2[on_r] / np.maximum(n2[on_r], 1e-300)[:, None] * c_rad
+        g_spd = -t0[on_s] * c_spd
+        grad = (A.T @ ((wd * wd)[:, None] * rv) + F.T @ r_fair)
+        if on_r.any():
+            grad = grad + D2[on_r].T @ (g_rad * r_rad[on_r, None])
+        if on_s.any():
+            grad = grad + D1[on_s].T @ (g_spd * r_spd[on_s, None])
+        blocks = normal.expand(fair_blocks + normal.scalar_blocks(first, vals, wd * wd))
+        rows_first = np.r_[L2[0][on_r], L1[0][on_s]]
+        order = np.argsort(rows_first, kind="stable")
+        normal.add_vector_rows(blocks, rows_first[order], np.vstack([L2[1][on_r], L1[1][on_s]])[order],
+                               np.vstack([g_rad, g_spd])[order])
+        return normal.solve(blocks, mu, -grad.ravel()).reshape(m, 3)
 
-    D1o, D2o = D1.tocoo(), D2.tocoo()
-    fair = block(F.tocoo(), np.ones((nf, 3)), offs[3], True)  # the same in every step
     best = (sp, u)
     P = sp.P.copy()
     weights = FIT_PULL_WEIGHTS if band is None else FIT_CALM_WEIGHTS
@@ -779,17 +858,16 @@ def _pull(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, band: np.ndarr
         # after every accepted step (alternating, as in the tol fit). The tangents t0 of the
         # speed bound are the current curve's.
         A = sp.design(u)
+        first, vals = sp.local_basis(u)
         t0 = _unit_rows(D1 @ P)
-        res, aux = residuals(P, A, t0, weight)
-        cost = float(res @ res)
+        cost, aux = residuals(P, A, t0, weight)
         mu = 1.0
         for _ in range(FIT_PULL_STEPS):
-            J = jacobian(A, aux, t0, weight)
             # isotropic damping, a trust region in mm of pole movement: a radius penalty not
             # yet active is met gradually, not jumped over
-            step = spsolve((J.T @ J).tocsc() + mu * eye, -(J.T @ res)).reshape(m, 3)
-            res_n, _ = residuals(P + step, A, t0, weight)
-            if float(res_n @ res_n) >= cost:
+            step = step_of(A, first, vals, aux, t0, weight, mu)
+            cost_n, _ = residuals(P + step, A, t0, weight)
+            if cost_n >= cost:
                 mu *= 4.0
                 if mu > FIT_PULL_MAX_DAMPING:
                     break
@@ -798,9 +876,11 @@ def _pull(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, band: np.ndarr
             sp = sp.with_poles(P)
             u = pb.correct(sp, u, steps=1)
             A = sp.design(u)
+            first, vals = sp.local_basis(u)
             t0 = _unit_rows(D1 @ P)
-            res, aux = residuals(P, A, t0, weight)
-            gain, cost = cost - float(res @ res), float(res @ res)
+            cost_o = cost
+            cost, aux = residuals(P, A, t0, weight)
+            gain = cost_o - cost
             mu = max(mu / 3.0, 1e-9)
             if gain < FIT_PULL_STALL * cost:
                 break
