@@ -37,6 +37,7 @@ class _Spline:
             self.fold = np.arange(self.n_poles)
         self.P = P
         self._bs = None if P is None else BSpline(self.t, P[self.fold], k, extrapolate=False)
+        self._derivs: dict[int, BSpline] = {}  # nu -> the derivative spline, made when first asked
 
     @property
     def period(self) -> float:
@@ -55,7 +56,11 @@ class _Spline:
         u = self.wrap(np.asarray(u, float))
         if nu == 0:
             return self._bs(u)
-        return self._bs.derivative(nu)(u) if nu <= self.k else np.zeros((len(u), 3))
+        if nu > self.k:
+            return np.zeros((len(u), 3))
+        if nu not in self._derivs:
+            self._derivs[nu] = self._bs.derivative(nu)
+        return self._derivs[nu](u)
 
     def _fold_cols(self, M: sps.spmatrix) -> sps.csr_matrix:
         """Columns of scipy's coefficients -> columns of the stored poles."""
@@ -80,6 +85,17 @@ class _Spline:
     def design_deriv(self, u: np.ndarray, nu: int) -> sps.csr_matrix:
         """Basis values of the ``nu``-th derivative (nu <= k) at ``u`` (sparse)."""
         return self._fold_cols(self._design_coef(u, nu))
+
+    def design_local(self, u: np.ndarray) -> tuple[sps.csr_matrix, np.ndarray, np.ndarray]:
+        """:meth:`design` and :meth:`local_basis` at ``u`` from one evaluation of the basis:
+        scipy's design matrix holds exactly the k + 1 values of each row's span, in order."""
+        u = self.wrap(np.asarray(u, float))
+        M = BSpline.design_matrix(u, self.t, self.k).tocsr()
+        k1 = self.k + 1
+        if M.nnz != k1 * len(u) or not np.array_equal(M.indptr, np.arange(0, M.nnz + 1, k1)):
+            first, vals = self.local_basis(u)  # pragma: no cover - another layout of scipy's
+            return self._fold_cols(M), first, vals
+        return self._fold_cols(M), M.indices[::k1].copy(), M.data.reshape(-1, k1).copy()
 
     def local_basis(self, u: np.ndarray, nu: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """The k + 1 basis functions (or their ``nu``-th derivatives) that can be non-zero at

@@ -804,6 +804,7 @@ def _pull(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, band: np.ndarr
     L1, L2 = sp.local_basis(uc, 1), sp.local_basis(uc, 2)
     fq, vq = sp.local_basis(uq, 2)
     normal = _Normal(sp)
+    D1T, D2T, FT = D1.T.tocsr(), D2.T.tocsr(), F.T.tocsr()
     fair_blocks = normal.scalar_blocks(fq, vq, lam * wq)  # the same in every step
 
     def residuals(Q, A, t0, weight):
@@ -838,11 +839,15 @@ def _pull(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, band: np.ndarr
         on_s = r_spd > 0.0
         g_rad = a2[on_r] / np.maximum(n2[on_r], 1e-300)[:, None] * c_rad
         g_spd = -t0[on_s] * c_spd
-        grad = (A.T @ ((wd * wd)[:, None] * rv) + F.T @ r_fair)
+        grad = A.T @ ((wd * wd)[:, None] * rv) + FT @ r_fair
         if on_r.any():
-            grad = grad + D2[on_r].T @ (g_rad * r_rad[on_r, None])
+            w_rad = np.zeros_like(a2)
+            w_rad[on_r] = g_rad * r_rad[on_r, None]
+            grad += D2T @ w_rad
         if on_s.any():
-            grad = grad + D1[on_s].T @ (g_spd * r_spd[on_s, None])
+            w_spd = np.zeros_like(a2)
+            w_spd[on_s] = g_spd * r_spd[on_s, None]
+            grad += D1T @ w_spd
         blocks = normal.expand(fair_blocks + normal.scalar_blocks(first, vals, wd * wd))
         rows_first = np.r_[L2[0][on_r], L1[0][on_s]]
         order = np.argsort(rows_first, kind="stable")
@@ -857,8 +862,7 @@ def _pull(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, band: np.ndarr
         # Levenberg-Marquardt on the poles; the points' parameters take one projection step
         # after every accepted step (alternating, as in the tol fit). The tangents t0 of the
         # speed bound are the current curve's.
-        A = sp.design(u)
-        first, vals = sp.local_basis(u)
+        A, first, vals = sp.design_local(u)
         t0 = _unit_rows(D1 @ P)
         cost, aux = residuals(P, A, t0, weight)
         mu = 1.0
@@ -875,8 +879,7 @@ def _pull(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, band: np.ndarr
             P = P + step
             sp = sp.with_poles(P)
             u = pb.correct(sp, u, steps=1)
-            A = sp.design(u)
-            first, vals = sp.local_basis(u)
+            A, first, vals = sp.design_local(u)
             t0 = _unit_rows(D1 @ P)
             cost_o = cost
             cost, aux = residuals(P, A, t0, weight)
