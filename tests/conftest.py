@@ -8,31 +8,7 @@ import os
 import sys
 from pathlib import Path
 
-
-def _pin_float_kernels() -> None:
-    """Pin the x86 vector kernels that numpy and OpenBLAS pick at run time to the AVX2 ones
-    (most x86 machines since 2013 have them), so that the stored references, compared to
-    1e-9 (tests/data/climber_summary.json), are met on any such machine: on an AVX-512 machine
-    the other kernels round differently, and the example's deviations, lengths and volumes
-    move by 1e-10 to 1e-7 relative (panel areas by up to 6e-5, where an edge widened to
-    clear its tube stops on a threshold). Must run before numpy is first imported (a process
-    the tests spawn inherits the pin and may import this module after numpy); the build
-    itself keeps whatever kernels the machine offers."""
-    try:
-        flags = Path("/proc/cpuinfo").read_text().split()
-    except OSError:
-        return
-    if "avx2" in flags and "fma" in flags:
-        if "numpy" in sys.modules and "OPENBLAS_CORETYPE" not in os.environ:
-            raise RuntimeError("tests/conftest.py must pin the float kernels before numpy is imported")
-        os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
-        if "avx512f" in flags:
-            os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", "X86_V4 AVX512_ICL AVX512_SPR")
-
-
-_pin_float_kernels()
-
-import pytest  # noqa: E402
+import pytest
 
 
 def mocap_dir() -> Path:
@@ -144,9 +120,9 @@ def example_solids(example_step):
 
 
 @pytest.fixture(scope="session")
-def example_shared(example_solids):
+def example_shared(example_solids, workers):
     """(name, name) -> the volume (mm^3) two solids of the example's STEP file share, by OCC's
     boolean, for every pair that can share any (tests/_solids.py)."""
     from _solids import shared_volumes
 
-    return shared_volumes(example_solids)
+    return shared_volumes(example_solids, workers)

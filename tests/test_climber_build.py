@@ -332,33 +332,90 @@ def test_a_bar_through_a_third_tube_is_refused_with_the_place():
     assert not isinstance(bar_passage(bar, 13.45, rails, radii), Finding)
 
 
+#: Shop tolerances of a quantity, by the unit its name ends in: what a fabricator measures,
+#: far above what two machines' float kernels or two releases of a dependency move.
+SHOP_TOLERANCE = {"_mm": {"abs": 0.01}, "_m": {"abs": 1e-5}, "_kg": {"abs": 1e-3}, "_deg": {"abs": 0.01},
+                  "_m2": {"rel": 1e-4}, "_m3": {"rel": 1e-4}}
+#: A solid's volume is held as its area is: to 0.01 %.
+SHOP_VOLUME_REL = 1e-4
+#: A radius of curvature (a sheet's tightest bend, metres long) is a second derivative, not a
+#: length a shop cuts: held to 0.01 mm per metre (two float kernels move a 1.6 m one 0.013 mm).
+SHOP_RADIUS_REL = 1e-5
+
+
+def _at_shop_tolerance(key: str, value):
+    """What a stored quantity must equal: counts, names and flags exactly, measures at the
+    shop tolerance of their unit."""
+    if not isinstance(value, float):
+        return value
+    if "radius" in key and key.endswith("_mm"):
+        return pytest.approx(value, rel=SHOP_RADIUS_REL, abs=0.01)
+    for unit, tol in SHOP_TOLERANCE.items():
+        if key.endswith(unit):
+            return pytest.approx(value, **tol)
+    raise AssertionError(f"quantity {key!r} has no unit the summary knows a shop tolerance for")
+
+
+def example_summary(build) -> dict:
+    """The invariants of the example's build: ids in order, families, sections, materials,
+    quantities and volumes per part, every joint, the bars left out and the tube overlaps."""
+    return {
+        "parts": [{"id": p.id, "family": p.family, "section": p.section, "material": p.material,
+                   "quantities": dict(p.quantities),
+                   "volume_mm3": precise_volume(p.shape) if p.shape is not None and p.is_solid else None}
+                  for p in build.model.parts],
+        "joints": [[j.a, j.b, j.kind] for j in build.model.joints],
+        "omitted_bars": build.model.meta["omitted_bars"],
+        "tube_overlaps": len(build.findings_of("tube.overlap")),
+    }
+
+
 def test_the_example_builds_the_parts_it_built_before(built):
-    """The example builds the parts stored in ``tests/data/climber_summary.json``: same ids in
-    the same order, families, sections, materials, quantities and volumes to 1e-9. Stored from
-    the climber of 063a372, which the climber taken apart along its seams (issue 9) rebuilt
-    exactly; stored again when issue 10 changed the parts on purpose (see its ``_about``)."""
+    """The example builds the parts stored in ``tests/data/climber_summary.json``
+    (``python tests/store_climber_summary.py`` stores them when the example changes on
+    purpose): ids in the same order, families, sections, materials and joints exactly,
+    counts exactly, quantities and volumes at shop tolerance (0.01 mm, 1 g, 0.01 % of an area
+    or a volume, 0.01 deg), so that no float kernel of a machine or release of a dependency
+    moves it, while any change a shop would see does."""
     build, _, _ = built
     ref = json.loads((Path(__file__).parent / "data" / "climber_summary.json").read_text())
-    assert [p.id for p in build.model.parts] == [r["id"] for r in ref["parts"]]
-    for p, r in zip(build.model.parts, ref["parts"]):
-        assert (p.family, p.section, p.material) == (r["family"], r["section"], r["material"]), p.id
-        assert set(p.quantities) == set(r["quantities"]), p.id
+    got = example_summary(build)
+    assert [p["id"] for p in got["parts"]] == [r["id"] for r in ref["parts"]]
+    for p, r in zip(got["parts"], ref["parts"]):
+        assert (p["family"], p["section"], p["material"]) == (r["family"], r["section"], r["material"]), p["id"]
+        assert set(p["quantities"]) == set(r["quantities"]), p["id"]
         for k, v in r["quantities"].items():
-            assert p.quantities[k] == (pytest.approx(v, rel=1e-9, abs=1e-9) if isinstance(v, float) else v), (p.id, k)
+            assert p["quantities"][k] == _at_shop_tolerance(k, v), (p["id"], k)
         if r["volume_mm3"] is None:
-            assert p.shape is None or not p.is_solid, p.id
+            assert p["volume_mm3"] is None, p["id"]
         else:
-            assert precise_volume(p.shape) == pytest.approx(r["volume_mm3"], rel=1e-9), p.id
-    assert build.model.meta["omitted_bars"] == ref["omitted_bars"]
-    assert len(build.findings_of("tube.overlap")) == ref["tube_overlaps"]
+            assert p["volume_mm3"] == pytest.approx(r["volume_mm3"], rel=SHOP_VOLUME_REL), p["id"]
+    assert got["joints"] == ref["joints"]
+    assert got["omitted_bars"] == ref["omitted_bars"]
+    assert got["tube_overlaps"] == ref["tube_overlaps"]
 
 
-def test_every_joint_is_a_contact_in_the_step_file(built, example_solids):
+def test_shop_tolerances_see_what_a_shop_would():
+    """The summary's tolerances are tight enough to fail on a change a shop would see: a
+    tenth of a millimetre, 2 g, 0.02 % of an area; and loose enough for a rounding."""
+    assert 1000.0 == _at_shop_tolerance("length_mm", 1000.0 + 1e-6)
+    assert 1000.0 != _at_shop_tolerance("length_mm", 1000.1)
+    assert 12.345 != _at_shop_tolerance("mass_kg", 12.347)
+    assert 2.0 != _at_shop_tolerance("area_m2", 2.0 * (1 + 2e-4))
+    assert 2.0 == _at_shop_tolerance("area_m2", 2.0 * (1 + 6e-5))
+    assert 3 == _at_shop_tolerance("bends", 3) and 3 != _at_shop_tolerance("bends", 4)
+    assert 1640.0 == _at_shop_tolerance("min_bend_radius_mm", 1640.013)
+    assert 1640.0 != _at_shop_tolerance("min_bend_radius_mm", 1640.05)
+    with pytest.raises(AssertionError, match="no unit"):
+        _at_shop_tolerance("mystery", 1.0)
+
+
+def test_every_joint_is_a_contact_in_the_step_file(built, example_solids, workers):
     """The Model's joints, measured on the solids read back from the STEP file: welded parts
     touch (OCC's distance between them under 0.05 mm), a post slides in its sleeve with the
     sliding clearance of the footing table (0.9-6 mm), plates stand on the base of the surfacing,
     a panel stands off its tube by no more than the fitting gap (its fins bridge it)."""
-    from _solids import distance
+    from _solids import distances
     from fabkernel.model import GROUND
 
     build, out, _ = built
@@ -372,14 +429,17 @@ def test_every_joint_is_a_contact_in_the_step_file(built, example_solids):
     assert all(sum(j.a == b for j in joints) == 2 + (b in spliced) for b in bars)
     surf = build.project.surface
     base = -(surf.ewf_mm + surf.geotextile_mm + surf.gravel_mm)
+    # OCC's distance between the faces that come within reach of each other (farther than
+    # each bound below, the distance is infinite and fails it), measured on the workers
+    between = [j for j in joints if j.b != GROUND]
+    reach = [max(build.model.part(j.a).fabrication["panel"].edge_gaps) + 2.0 if j.kind == "bolt" else 10.0
+             for j in between]
+    measured = dict(zip(map(id, between), distances([(j.a, j.b, r) for j, r in zip(between, reach)], solids, workers)))
     for j in joints:
         if j.b == GROUND:
             assert solids[j.a].solid.bounding_box().min.Z == pytest.approx(base, abs=1e-3), j
             continue
-        # OCC's distance between the faces that come within reach of each other (farther than
-        # each bound below, the distance is infinite and fails it)
-        reach = max(build.model.part(j.a).fabrication["panel"].edge_gaps) + 2.0 if j.kind == "bolt" else 10.0
-        value = distance(solids[j.a], solids[j.b], within=reach)
+        value = measured[id(j)]
         sleeve = build.model.part(j.a) if j.a.startswith("splice-") else None
         if sleeve is not None:  # plug welds bridge the sleeve's play in the bore
             assert value <= sleeve.quantities["play_mm"] / 2 + 0.01, (j, value)
