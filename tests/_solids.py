@@ -67,14 +67,18 @@ def may_share(a: Boxed, b: Boxed) -> bool:
 
 def shared_volume(a: Boxed, b: Boxed) -> float:
     """The volume (mm^3) ``a`` and ``b`` share, by OCC's boolean (0 where they cannot share any)."""
+    if not may_share(a, b):
+        return 0.0
+    return _common_volume(a.solid, b.solid)
+
+
+def _common_volume(a, b) -> float:
     from build123d import Solid
     from OCP.BRepAlgoAPI import BRepAlgoAPI_Common
 
     from fabkernel.model import precise_volume
 
-    if not may_share(a, b):
-        return 0.0
-    return precise_volume(Solid(BRepAlgoAPI_Common(a.solid.wrapped, b.solid.wrapped).Shape()))
+    return precise_volume(Solid(BRepAlgoAPI_Common(a.wrapped, b.wrapped).Shape()))
 
 
 def distance(a: Boxed, b: Boxed, within: float) -> float:
@@ -105,14 +109,46 @@ def distance(a: Boxed, b: Boxed, within: float) -> float:
     return d.Value()
 
 
-def shared_volumes(solids: dict) -> dict:
+def _boxed(context: dict, name: str) -> Boxed:
+    """The Boxed solid ``name`` of a map's context, made once per process that needs it."""
+    made = context.setdefault("boxed", {})
+    if name not in made:
+        made[name] = Boxed(context["solids"][name])
+    return made[name]
+
+
+def _volume_job(pair: tuple[str, str], context: dict) -> float:
+    return _common_volume(context["solids"][pair[0]], context["solids"][pair[1]])
+
+
+def _distance_job(job: tuple[str, str, float], context: dict) -> float:
+    a, b, within = job
+    return distance(_boxed(context, a), _boxed(context, b), within)
+
+
+def _mapped(fn, jobs: list, solids: dict, names, workers) -> list:
+    """``[fn(job, context)]``, the context holding the solids ``names`` (build123d Solids, which
+    travel to the workers through BRep, exactly): on the workers if given, else here."""
+    context = {"solids": {n: solids[n].solid for n in names}}
+    if workers is None:
+        context["boxed"] = {n: solids[n] for n in names}
+        return [fn(job, context) for job in jobs]
+    return workers.map(fn, jobs, context=context)
+
+
+def shared_volumes(solids: dict, workers=None) -> dict:
     """(name, name) -> the volume two of ``solids`` (name -> Boxed) share, for every pair that
     can share any; the surfacing layers are left out (they are ground, not steel, and the
-    footings stand in them on purpose)."""
+    footings stand in them on purpose). The booleans run on ``workers``
+    (fabkernel.parallel.Workers) when given."""
     names = [n for n in solids if not n.startswith("surface")]
-    out = {}
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            if may_share(solids[a], solids[b]):
-                out[(a, b)] = shared_volume(solids[a], solids[b])
-    return out
+    pairs = [(a, b) for i, a in enumerate(names) for b in names[i + 1:] if may_share(solids[a], solids[b])]
+    used = sorted({n for pair in pairs for n in pair})
+    return dict(zip(pairs, _mapped(_volume_job, pairs, solids, used, workers)))
+
+
+def distances(jobs: list[tuple[str, str, float]], solids: dict, workers=None) -> list[float]:
+    """:func:`distance` of each (name, name, within) of ``jobs`` between ``solids`` (name ->
+    Boxed), on ``workers`` when given."""
+    used = sorted({n for a, b, _ in jobs for n in (a, b)})
+    return _mapped(_distance_job, list(jobs), solids, used, workers)

@@ -24,12 +24,13 @@ def _shared(volumes: dict) -> list[tuple[str, str, float]]:
     return [(a, b, round(v, 1)) for (a, b), v in volumes.items() if v > SHARED_MAX_MM3]
 
 
-def _shared_in(step: Path) -> list[tuple[str, str, float]]:
+def _shared_in(step: Path, workers) -> list[tuple[str, str, float]]:
     from build123d import Solid
 
     from _solids import Boxed, shared_volumes
 
-    return _shared(shared_volumes({name: Boxed(Solid(s.wrapped)) for name, s in read_step(step) if type(s).__name__ == "Solid"}))
+    solids = {name: Boxed(Solid(s.wrapped)) for name, s in read_step(step) if type(s).__name__ == "Solid"}
+    return _shared(shared_volumes(solids, workers))
 
 
 def _build(project, out: Path, workers):
@@ -81,4 +82,4 @@ def test_a_second_recording_shares_no_steel(tmp_path, workers):
     (tmp_path / "hdm.toml").write_text(text)
     build = _build(load_project(tmp_path / "hdm.toml"), tmp_path / "out", workers)
     assert not build.findings_of("crossing.unresolved")
-    assert _shared_in(tmp_path / "out" / "model.step") == []
+    assert _shared_in(tmp_path / "out" / "model.step", workers) == []
