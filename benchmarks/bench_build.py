@@ -1,58 +1,133 @@
-"""The climber build: cold (nothing cached), then a rebuild after changing only the edge radius,
-which reuses the motion and curve stages. Targets: cold under 60 s on this 2-core machine,
-rebuild under half the cold time. The baseline is the cold build in the same process.
+"""What a designer waits for, on the climber.
 
-Run: python benchmarks/bench_build.py [--export]
+1. ``fabkernel build examples/climber.toml -o out``: the command in a process of its own, cold
+   (its workers' start, the export and the nesting included). This is the baseline.
+2. In one Python session that keeps a BuildCache, as a designer iterating does: the example
+   built and written, then rebuilt and written again after each one-parameter change (an edge
+   radius, a panel fitting gap, a sheet margin).
+3. With ``--windows``: windows of the shared recordings (2.5 s each, the same four per
+   recording as ``bench_curves_fit.py --windows`` fits, decimated as the example is) built by
+   the command with every other value of the example.
+
+Targets: the cold command under 60 s on this 2-core machine, each rebuild under 10 s, each
+window under twice the example's cold time. Peak memory is the largest resident set of a
+process (the command's main process or any of its workers).
+
+Run: python benchmarks/bench_build.py [--windows]
 """
 
 from __future__ import annotations
 
 import dataclasses
+import re
 import resource
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from fabkernel.designs import BuildCache, Progress, run
-from fabkernel.parallel import Workers
-from fabkernel.project import load_project
+from _common import mocap_dir
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "climber.toml"
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "climber.toml"
+COLD_TARGET_S = 60.0
+REBUILD_TARGET_S = 10.0
+WINDOW_RATIO_TARGET = 2.0
 
 
-def main() -> None:
-    export = "--export" in sys.argv
+def _children_peak_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+
+
+def build_command(project: Path, out: Path) -> tuple[float, int, str]:
+    """(seconds, exit code, last lines of its output) of the command building ``project``."""
+    t = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "fabkernel.cli", "build", str(project), "-o", str(out), "-q"],
+                       capture_output=True, text=True, cwd=project.parent)
+    return time.perf_counter() - t, r.returncode, (r.stdout + r.stderr).strip()[-400:]
+
+
+def _rebuilds(project):
+    """The one-parameter changes a designer tries: (what, changed project)."""
+    s, p, sh = project.structure, project.section("panels"), project.section("sheets")
+    return [
+        (f"edge radius {s.edge_radius_mm:g} -> 35 mm", project.replace(structure=dataclasses.replace(s, edge_radius_mm=35.0))),
+        (f"panel fitting gap {p.fitting_gap_mm:g} -> 6 mm", project.replace(panels=dataclasses.replace(p, fitting_gap_mm=6.0))),
+        (f"sheet margin {sh.margin_mm:g} -> {sh.margin_mm + 5:g} mm",
+         project.replace(sheets=dataclasses.replace(sh, margin_mm=sh.margin_mm + 5.0))),
+    ]
+
+
+def session_rebuilds() -> list[tuple[str, float, int]]:
+    """[(what, seconds, parts)]: the example built and written, then each rebuild, written."""
+    from fabkernel.designs import BuildCache, run
+    from fabkernel.export import write_outputs
+    from fabkernel.parallel import Workers
+    from fabkernel.project import load_project
+
     project = load_project(EXAMPLE)
     cache = BuildCache()
-    # the workers' start is part of the cold build (as in `fabkernel build`): they import the
-    # kernel while the motion and curves are made here
-    t = time.perf_counter()
-    with Workers(preload=("build123d", "fabkernel.parts", "fabkernel.details")) as workers:
-        cold = run(project, cache=cache, workers=workers, progress=Progress())
-        if export:
-            from fabkernel.export import write_outputs
-
-            with tempfile.TemporaryDirectory() as tmp:
-                write_outputs(cold, Path(tmp) / "out")
-        t_cold = time.perf_counter() - t
-        changed = project.replace(structure=dataclasses.replace(project.structure, edge_radius_mm=35.0))
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp, Workers(preload=("build123d", "fabkernel.parts", "fabkernel.details")) as workers:
         t = time.perf_counter()
-        warm = run(changed, cache=cache, workers=workers, progress=Progress())
-        t_warm = time.perf_counter() - t
-        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    # the workers have stopped: a child's peak counts once it has exited
-    rss_workers = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    print(f"\n{'run':<44}{'s':>8}{'ratio':>8}  parts")
-    print(f"{'baseline: cold build' + (' + export' if export else ''):<44}{t_cold:>8.1f}{1.0:>8.2f}  {len(cold.model)}")
-    print(f"{'rebuild, edge radius 40 -> 35 mm':<44}{t_warm:>8.1f}{t_warm / t_cold:>8.2f}  {len(warm.model)}")
-    print(f"cold target < 60 s: {'met' if t_cold < 60 else 'MISSED'}; rebuild target < 0.5 x cold: "
-          f"{'met' if t_warm < 0.5 * t_cold else 'MISSED'}")
-    # memory as peak resident sets: tracemalloc would slow the Python stages several-fold
-    print(f"peak RSS: main process {rss:.0f} MiB, largest worker {rss_workers:.0f} MiB")
-    for stage, dt in warm.timings.items():
-        print(f"  rebuild {stage:<40}{dt:>7.1f} s")
+        build = run(project, cache=cache, workers=workers)
+        write_outputs(build, Path(tmp) / "out")
+        rows.append(("the example, in the session", time.perf_counter() - t, len(build.model)))
+        for what, changed in _rebuilds(project):
+            t = time.perf_counter()
+            build = run(changed, cache=cache, workers=workers)
+            write_outputs(build, Path(tmp) / "out")
+            rows.append((f"rebuild: {what}", time.perf_counter() - t, len(build.model)))
+    return rows
+
+
+def window_projects(folder: Path) -> list[tuple[str, Path]]:
+    """The windows as project files beside the example's values: [(name, toml path)]."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bench_curves_fit import WINDOW_S, hardest_windows
+
+    text = EXAMPLE.read_text()
+    decimate = int(re.search(r"^decimate = (\d+)", text, re.M).group(1))
+    out = []
+    for name in ("85_02.c3d", "HDM_mm_01-02_03_120.c3d"):
+        rec = mocap_dir() / name
+        for a, _ in hardest_windows(rec, decimate):
+            t = text.replace('file = "sample"', f'file = "{rec}"')
+            t = re.sub(r"start_s = [0-9.]+", f"start_s = {a:g}", t)
+            t = re.sub(r"stop_s = [0-9.]+", f"stop_s = {a + WINDOW_S:g}", t)
+            path = folder / f"{Path(name).stem}-{a:g}.toml"
+            path.write_text(t)
+            out.append((f"{Path(name).stem} {a:g}-{a + WINDOW_S:g} s", path))
+    return out
+
+
+def main() -> int:
+    with tempfile.TemporaryDirectory() as tmp:
+        t_cold, code, tail = build_command(EXAMPLE, Path(tmp) / "out")
+        if code != 0:
+            print(f"the example's build failed ({code}): {tail}")
+            return 1
+    peak_cold = _children_peak_mib()
+    print(f"\n{'run':<52}{'s':>8}{'ratio':>8}  target")
+    print(f"{'baseline: fabkernel build examples/climber.toml, cold':<52}{t_cold:>8.1f}{1.0:>8.2f}  "
+          f"< {COLD_TARGET_S:g} s: {'met' if t_cold < COLD_TARGET_S else 'MISSED'}")
+    for what, dt, n in session_rebuilds():
+        target = "" if not what.startswith("rebuild") else \
+            f"< {REBUILD_TARGET_S:g} s: {'met' if dt < REBUILD_TARGET_S else 'MISSED'}"
+        print(f"{what:<52}{dt:>8.1f}{dt / t_cold:>8.2f}  {target}  ({n} parts)")
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"peak RSS: the command {peak_cold:.0f} MiB (its largest process); the session {rss:.0f} MiB, "
+          f"its largest worker {_children_peak_mib():.0f} MiB")
+    if "--windows" in sys.argv:
+        with tempfile.TemporaryDirectory() as tmp:
+            for name, path in window_projects(Path(tmp)):
+                dt, code, tail = build_command(path, Path(tmp) / f"{path.stem}-out")
+                state = "built" if code == 0 else f"FAILED ({code}): {tail.splitlines()[-1] if tail else ''}"
+                print(f"{'window ' + name:<52}{dt:>8.1f}{dt / t_cold:>8.2f}  < {WINDOW_RATIO_TARGET:g} x: "
+                      f"{'met' if code == 0 and dt < WINDOW_RATIO_TARGET * t_cold else 'MISSED'}  {state}", flush=True)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

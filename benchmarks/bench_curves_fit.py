@@ -1,6 +1,16 @@
 """Benchmark of fabkernel.curves.fit on the shared recordings (82 marker trajectories).
 
 Run: python benchmarks/bench_curves_fit.py [--quick]
+     python benchmarks/bench_curves_fit.py --windows [--decimate N]
+
+The second form fits windows of the recordings as a designer's project would cut them: for
+each shared recording its WINDOWS hardest 2.5 s windows (most turning of the 14 design
+markers per second, starts at least 1 s apart), every design marker at tol 1, 5 and 25 mm
+with r_min 127.2 mm, against make_spline_approx at the same tol. It reports per tol the time
+ratio (OCC / fit), the poles ratio (fit / OCC), the fits that keep r_min (by OCC's own
+curvature, not the fit's report) and the worst time of the nearest curve keeping r_min,
+per 1000 points.
+
 
 Compares, on every marker of both recordings (cleaned and decimated as in the thesis):
   A. build123d Edge.make_spline_approx(points, tol)      vs fit(points, tol=TOL)
@@ -214,6 +224,97 @@ def main(quick: bool = False) -> int:
     return 0
 
 
+#: Windows of each recording that --windows fits, their length (s), the least time between
+#: their starts (s), and the tolerances (mm) it fits them at.
+WINDOWS = 4
+WINDOW_S = 2.5
+WINDOW_STEP_S = 1.0
+WINDOW_TOLS = (1.0, 5.0, 25.0)
+
+
+def hardest_windows(path, decimate: int, count: int = WINDOWS) -> list[tuple[float, dict]]:
+    """The ``count`` windows of WINDOW_S with the most turning of the design markers (each
+    marker's cleaned trajectory: labels normalised, gaps filled, low-pass, decimated), starts
+    WINDOW_STEP_S apart or more: [(start s, label -> (N, 3) points)]."""
+    from _common import turning_deg
+    from fabkernel.motion import DESIGN_MARKERS, CleanParams, clean, load, trajectories
+
+    motion = load(path, require=())
+    duration = motion.duration_s
+    starts = np.arange(0.0, max(duration - WINDOW_S, 0.0) + 1e-9, 0.25)
+    scored = []
+    for a in starts:
+        m = clean(motion.select(float(a), float(a) + WINDOW_S), CleanParams(decimate=decimate)).motion
+        pts = {}
+        for label, pieces in trajectories(m, [l for l in DESIGN_MARKERS if l in m.labels]).items():
+            if pieces:
+                P = np.asarray(max(pieces, key=len).points)
+                if len(P) >= 8:
+                    pts[label] = P
+        scored.append((sum(turning_deg(P) for P in pts.values()), float(a), pts))
+    chosen: list[tuple[float, dict]] = []
+    for _, a, pts in sorted(scored, key=lambda x: -x[0]):
+        if all(abs(a - b) >= WINDOW_STEP_S for b, _ in chosen):
+            chosen.append((a, pts))
+        if len(chosen) == count:
+            break
+    return sorted(chosen, key=lambda x: x[0])
+
+
+def windows_main(decimate: int) -> int:
+    import build123d as bd
+
+    from fabkernel.curves.fit import fit
+    from fabkernel.errors import GeometryError
+
+    folder = mocap_dir()
+    files = ["85_02.c3d", "HDM_mm_01-02_03_120.c3d"]
+    if not all((folder / f).exists() for f in files):
+        print(f"recordings not found in {folder}; set FABKERNEL_MOCAP_DIR")
+        return 1
+    rows = []
+    for f in files:
+        for a, pts in hardest_windows(folder / f, decimate):
+            print(f"{f} {a:.2f}-{a + WINDOW_S:.2f} s: {len(pts)} markers, {min(map(len, pts.values()))}-"
+                  f"{max(map(len, pts.values()))} points", flush=True)
+            for label, P in pts.items():
+                for tol in WINDOW_TOLS:
+                    t = time.perf_counter()
+                    e = bd.Edge.make_spline_approx([bd.Vector(*q) for q in P], tol=tol)
+                    occ_t = time.perf_counter() - t
+                    t = time.perf_counter()
+                    try:
+                        c = fit(P, tol=tol, r_min=R_MIN, name=label, tube_radius=ROD_RADIUS)
+                        ok = min_radius_independent(c.edge) >= R_MIN * (1 - 1e-6)
+                        poles = c.report.poles
+                    except GeometryError as exc:
+                        ok, poles = False, 0
+                        print("   ", exc)
+                    fit_t = time.perf_counter() - t
+                    rows.append({"file": f, "start": a, "label": label, "n": len(P), "tol": tol, "occ_t": occ_t,
+                                 "occ_poles": edge_curve(e).NbPoles(), "fit_t": fit_t, "fit_poles": poles,
+                                 "rmin_ok": ok})
+    print()
+    print(f"{len(rows) // len(WINDOW_TOLS)} curves ({WINDOWS} windows of {WINDOW_S} s per recording, decimate "
+          f"{decimate}), r_min {R_MIN:.1f} mm")
+    hdr = (f"{'tol':>5s} | {'occ s':>7s} {'fit s':>7s} {'speed':>6s} | {'occ poles':>9s} {'fit poles':>9s} {'ratio':>5s} "
+           f"{'>occ':>5s} {'>pts':>5s} | {'r ok':>7s} | {'worst fit s per 1000 pts':>24s}")
+    print(hdr)
+    print("-" * len(hdr))
+    for tol in WINDOW_TOLS:
+        g = [r for r in rows if r["tol"] == tol]
+        occ_t, fit_t = sum(r["occ_t"] for r in g), sum(r["fit_t"] for r in g)
+        op, fp = sum(r["occ_poles"] for r in g), sum(r["fit_poles"] for r in g)
+        more = sum(r["fit_poles"] > r["occ_poles"] for r in g)
+        over = sum(r["fit_poles"] > r["n"] for r in g)
+        ok = sum(r["rmin_ok"] for r in g)
+        worst = max(r["fit_t"] / r["n"] * 1000 for r in g)
+        print(f"{tol:5g} | {occ_t:7.1f} {fit_t:7.1f} {occ_t / fit_t:5.2f}x | {op:9d} {fp:9d} {fp / op:5.2f} {more:5d} "
+              f"{over:5d} | {ok:3d}/{len(g):<3d} | {worst:24.2f}")
+    print("targets: speed >= 5x, poles ratio <= 1 with none above OCC's or the points', every r_min kept")
+    return 0
+
+
 def _table(rows):
     print()
     print(f"tol = {TOL} mm, r_min = 3 x {TUBE_OD} = {R_MIN:.1f} mm, sweep: solid rod r = {ROD_RADIUS} mm")
@@ -272,4 +373,7 @@ def _table(rows):
 
 
 if __name__ == "__main__":
+    if "--windows" in sys.argv:
+        dec = int(sys.argv[sys.argv.index("--decimate") + 1]) if "--decimate" in sys.argv else 1
+        sys.exit(windows_main(dec))
     sys.exit(main(quick="--quick" in sys.argv))
