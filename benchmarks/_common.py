@@ -17,6 +17,21 @@ def mocap_dir() -> Path:
     return Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
 
 
+#: the shared recordings the curve benchmarks fit
+SHARED_RECORDINGS = ("85_02.c3d", "HDM_mm_01-02_03_120.c3d")
+
+
+def shared_recordings() -> list[Path] | None:
+    """The paths of SHARED_RECORDINGS, or None (having said where they were looked for) when
+    one is absent."""
+    folder = mocap_dir()
+    paths = [folder / f for f in SHARED_RECORDINGS]
+    if not all(p.exists() for p in paths):
+        print(f"recordings not found in {folder}; set FABKERNEL_MOCAP_DIR")
+        return None
+    return paths
+
+
 def recording(name: str) -> Path:
     path = mocap_dir() / name
     if not path.is_file():

@@ -27,7 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import mocap_dir
+from _common import shared_recordings
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "climber.toml"
@@ -90,8 +90,8 @@ def window_projects(folder: Path) -> list[tuple[str, Path]]:
     text = EXAMPLE.read_text()
     decimate = int(re.search(r"^decimate = (\d+)", text, re.M).group(1))
     out = []
-    for name in ("85_02.c3d", "HDM_mm_01-02_03_120.c3d"):
-        rec = mocap_dir() / name
+    for rec in shared_recordings() or ():
+        name = rec.name
         for a, _ in hardest_windows(rec, decimate):
             t = text.replace('file = "sample"', f'file = "{rec}"')
             t = re.sub(r"start_s = [0-9.]+", f"start_s = {a:g}", t)

@@ -24,7 +24,7 @@ OCC curve + KD-tree (an upper bound), refined with GeomAPI_ProjectPointOnCurve n
 
 from __future__ import annotations
 
-from _common import edge_curve, mocap_dir
+from _common import edge_curve, shared_recordings
 from _common import edge_deviation as _edge_deviation
 from fabkernel.motion import thesis_points
 
@@ -160,14 +160,13 @@ def main(quick: bool = False) -> int:
     from fabkernel.curves.fit import fit
     from fabkernel.errors import GeometryError
 
-    folder = mocap_dir()
-    files = ["85_02.c3d", "HDM_mm_01-02_03_120.c3d"]
-    if not all((folder / f).exists() for f in files):
-        print(f"recordings not found in {folder}; set FABKERNEL_MOCAP_DIR")
+    paths = shared_recordings()
+    if paths is None:
         return 1
     rows = []
-    for f in files:
-        data = _thesis_points(folder / f)
+    for path in paths:
+        f = path.name
+        data = _thesis_points(path)
         labels = list(data)[:: 8] if quick else list(data)
         for label in labels:
             P = data[label]
@@ -267,14 +266,13 @@ def windows_main(decimate: int) -> int:
     from fabkernel.curves.fit import fit
     from fabkernel.errors import GeometryError
 
-    folder = mocap_dir()
-    files = ["85_02.c3d", "HDM_mm_01-02_03_120.c3d"]
-    if not all((folder / f).exists() for f in files):
-        print(f"recordings not found in {folder}; set FABKERNEL_MOCAP_DIR")
+    paths = shared_recordings()
+    if paths is None:
         return 1
     rows = []
-    for f in files:
-        for a, pts in hardest_windows(folder / f, decimate):
+    for path in paths:
+        f = path.name
+        for a, pts in hardest_windows(path, decimate):
             print(f"{f} {a:.2f}-{a + WINDOW_S:.2f} s: {len(pts)} markers, {min(map(len, pts.values()))}-"
                   f"{max(map(len, pts.values()))} points", flush=True)
             for label, P in pts.items():

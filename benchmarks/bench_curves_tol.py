@@ -19,7 +19,7 @@ farther than the tol 25 one's (fit() does not hold this; see curves/fit.py::_cal
 
 from __future__ import annotations
 
-from _common import dense_samples, edge_deviation, mocap_dir, turning_deg
+from _common import dense_samples, edge_deviation, shared_recordings, turning_deg
 from fabkernel.motion import thesis_points
 
 import sys
@@ -43,14 +43,13 @@ def main(quick: bool = False) -> int:
     from fabkernel.curves.fit import _fit_rounded, _Problem, fit
     from fabkernel.errors import GeometryError
 
-    folder = mocap_dir()
-    files = ["85_02.c3d", "HDM_mm_01-02_03_120.c3d"]
-    if not all((folder / f).exists() for f in files):
-        print(f"recordings not found in {folder}; set FABKERNEL_MOCAP_DIR")
+    paths = shared_recordings()
+    if paths is None:
         return 1
     rows = []
-    for f in files:
-        data = thesis_points(folder / f)
+    for path in paths:
+        f = path.name
+        data = thesis_points(path)
         labels = list(data)[::8] if quick else list(data)
         for label in labels:
             P = np.asarray(data[label], float)[:CLIP]
