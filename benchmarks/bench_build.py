@@ -72,12 +72,12 @@ def session_rebuilds() -> list[tuple[str, float, int]]:
     with tempfile.TemporaryDirectory() as tmp, Workers(preload=("build123d", "fabkernel.parts", "fabkernel.details")) as workers:
         t = time.perf_counter()
         build = run(project, cache=cache, workers=workers)
-        write_outputs(build, Path(tmp) / "out")
+        write_outputs(build, Path(tmp) / "out", workers=workers, cache=cache)
         rows.append(("the example, in the session", time.perf_counter() - t, len(build.model)))
         for what, changed in _rebuilds(project):
             t = time.perf_counter()
             build = run(changed, cache=cache, workers=workers)
-            write_outputs(build, Path(tmp) / "out")
+            write_outputs(build, Path(tmp) / "out", workers=workers, cache=cache)
             rows.append((f"rebuild: {what}", time.perf_counter() - t, len(build.model)))
     return rows
 

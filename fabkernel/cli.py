@@ -151,11 +151,12 @@ def _build(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"fabkernel build {args.project} ({project.design}) -> {args.output}", file=sys.stderr)
     # the workers start now and import the kernel while the motion and curves are made here
+    # and stay for the export, where the nester's seeds run on them
     with Workers(preload=("build123d", "fabkernel.parts", "fabkernel.details")) as workers:
         build = run(project, workers=workers, progress=progress)
-    skip = ("preview",) if args.no_preview else ()
-    files = progress.stage("export: " + ", ".join(w for w in build.writers if w not in skip),
-                           lambda: write_outputs(build, args.output, skip=skip))
+        skip = ("preview",) if args.no_preview else ()
+        files = progress.stage("export: " + ", ".join(w for w in build.writers if w not in skip),
+                               lambda: write_outputs(build, args.output, skip=skip, workers=workers))
     model = build.model
     print(f"{project.name}: {len(model)} parts, {len(model.solids)} solids "
           f"({', '.join(f'{len(model.family(f))} {f}' for f in model.families)})")

@@ -96,7 +96,7 @@ def example_built(tmp_path_factory, example_cache, workers):
 
     out = tmp_path_factory.mktemp("climber") / "out"
     build = run(load_project(EXAMPLE), cache=example_cache, workers=workers)
-    return build, out, write_outputs(build, out)
+    return build, out, write_outputs(build, out, workers=workers, cache=example_cache)
 
 
 @pytest.fixture(scope="session")

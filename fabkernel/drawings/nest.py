@@ -248,7 +248,87 @@ _RENEST_MOST = 4
 _RESTARTS = 3
 
 
-def unesting_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None) -> Layout:
+class _Search:
+    """The search of one seed over the parts (see :func:`unesting_layout`). It holds only data,
+    so it travels to the workers as a map's context; the progress callback stays at home."""
+
+    def __init__(self, parts: Sequence[FlatPart], rules: SheetRules, deadline: float, progress=None):
+        self.rules = rules
+        self.geoms = {p.id: _unesting_geometry(p, rules) for p in parts}
+        self.area = {p.id: p.outline.area for p in parts}
+        length, width = rules.usable
+        self.sheet_area = length * width
+        self.fewest = math.ceil(sum(self.area.values()) / self.sheet_area - 1e-9)
+        self.deadline = deadline  # time.time(), the same clock in every process
+        self.progress = progress
+
+    def __getstate__(self):
+        return {**self.__dict__, "progress": None}
+
+    def one_sheet(self, ids: list[str], iterations: int, seed: int) -> tuple[list[dict], bool]:
+        """(placements on one sheet, whether the time limit cut the search short)."""
+        import u_nesting
+
+        rules = self.rules
+        left_ms = int((self.deadline - time.time()) * 1000)
+        cfg = {"strategy": "alns", "spacing": rules.spacing_mm + _SLACK_MM, "margin": rules.margin_mm + _SLACK_MM,
+               "time_limit_ms": max(left_ms, 1000), "max_iterations": int(iterations), "seed": int(seed),
+               "multi_sheet": False}
+        r = u_nesting.solve_2d([self.geoms[i] for i in ids], {"width": rules.length_mm, "height": rules.width_mm}, cfg)
+        if not r["success"]:
+            raise GeometryError(f"the nester refused the parts: {r.get('code')} {r.get('error')}")
+        return list(r["placements"]), r.get("stop_reason") == "time_limit"
+
+    def fill(self, ids: list[str], iterations: int, seed: int, most: int | None = None):
+        """(sheets holding all ``ids``, each as full as the search makes it, or None past
+        ``most``; whether the time limit cut a search short)."""
+        rest, out, capped = sorted(ids, key=lambda i: (-self.area[i], i)), [], False
+        while rest:
+            if most is not None and len(out) >= most:
+                return None, capped
+            placed, cut = self.one_sheet(rest, iterations, seed)
+            capped = capped or cut
+            if not placed:
+                raise GeometryError(f"the nester placed none of {', '.join(rest[:5])} on an empty sheet, though each "
+                                    "fits one alone: raise [sheets] search_iterations or time_limit_s")
+            out.append(placed)
+            done = {str(pl["geometry_id"]) for pl in placed}
+            rest = [i for i in rest if i not in done]
+            if self.progress and most is None:
+                self.progress(f"seed {seed}, sheet {len(out)}: {len(placed)} parts, {len(rest)} left")
+        return out, capped
+
+    def used(self, sheet: list[dict]) -> float:
+        return sum(self.area[str(pl["geometry_id"])] for pl in sheet) / self.sheet_area
+
+    def search(self, seed: int) -> tuple[list[list[dict]], bool]:
+        """(the sheets this seed finds, whether the time limit cut it short)."""
+        used, iterations = self.used, self.rules.search_iterations
+        sheets, capped = self.fill(list(self.geoms), iterations, seed)
+        m = 2
+        while len(sheets) > self.fewest and m <= min(len(sheets), _RENEST_MOST) and time.time() < self.deadline:
+            emptiest = sorted(range(len(sheets)), key=lambda k: (used(sheets[k]), k))[:m]
+            if sum(used(sheets[k]) for k in emptiest) > (m - 1) * max(used(s) for s in sheets):
+                m += 1
+                continue
+            if self.progress:
+                self.progress(f"seed {seed}: nesting the {m} emptiest sheets again into {m - 1}")
+            again, cut = self.fill([str(pl["geometry_id"]) for k in emptiest for pl in sheets[k]], 2 * iterations,
+                                   seed, most=m - 1)
+            capped = capped or cut
+            if again:
+                sheets = [s for k, s in enumerate(sheets) if k not in emptiest] + again
+                m = 2
+            else:
+                m += 1
+        return sheets, capped
+
+
+def _search_seed(seed: int, search: _Search) -> tuple[list[list[dict]], bool]:
+    return search.search(seed)
+
+
+def unesting_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None, workers=None) -> Layout:
     """Parts nested with u-nesting's alns, one sheet at a time, then the emptiest sheets packed
     again into one sheet fewer where they can be.
 
@@ -258,78 +338,33 @@ def unesting_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None)
     the iterations, into m - 1 sheets; this is only asked where their parts are no denser than
     the densest sheet so far. All of it is done from :data:`_RESTARTS` seeds and the layout with
     the fewest sheets kept. A search counted in iterations gives the same sheets on any machine;
-    ``time_limit_s`` caps the whole, and a layout it cut short says so in its ``nester``."""
+    ``time_limit_s`` caps the whole, and a layout it cut short says so in its ``nester``.
+
+    With ``workers`` (fabkernel.parallel.Workers) the seeds after the first are searched on
+    them while the first is searched here; the layout chosen is the one the seeds give in turn,
+    as without workers (which stop at the first seed that reaches the fewest sheets)."""
     import u_nesting
 
     _too_large(parts, rules)
     t0 = time.perf_counter()
-    deadline = t0 + rules.time_limit_s
-    geoms = {p.id: _unesting_geometry(p, rules) for p in parts}
-    area = {p.id: p.outline.area for p in parts}
-    length, width = rules.usable
-    sheet_area = length * width
-    capped = False
-
-    def one_sheet(ids: list[str], iterations: int, seed: int) -> list[dict]:
-        nonlocal capped
-        left_ms = int((deadline - time.perf_counter()) * 1000)
-        cfg = {"strategy": "alns", "spacing": rules.spacing_mm + _SLACK_MM, "margin": rules.margin_mm + _SLACK_MM,
-               "time_limit_ms": max(left_ms, 1000), "max_iterations": int(iterations), "seed": int(seed),
-               "multi_sheet": False}
-        r = u_nesting.solve_2d([geoms[i] for i in ids], {"width": rules.length_mm, "height": rules.width_mm}, cfg)
-        if not r["success"]:
-            raise GeometryError(f"the nester refused the parts: {r.get('code')} {r.get('error')}")
-        capped = capped or r.get("stop_reason") == "time_limit"
-        return list(r["placements"])
-
-    def fill(ids: list[str], iterations: int, seed: int, most: int | None = None) -> list[list[dict]] | None:
-        """Sheets holding all ``ids``, each as full as the search makes it; None past ``most``."""
-        rest, out = sorted(ids, key=lambda i: (-area[i], i)), []
-        while rest:
-            if most is not None and len(out) >= most:
-                return None
-            placed = one_sheet(rest, iterations, seed)
-            if not placed:
-                raise GeometryError(f"the nester placed none of {', '.join(rest[:5])} on an empty sheet, though each "
-                                    "fits one alone: raise [sheets] search_iterations or time_limit_s")
-            out.append(placed)
-            done = {str(pl["geometry_id"]) for pl in placed}
-            rest = [i for i in rest if i not in done]
-            if progress and most is None:
-                progress(f"seed {seed}, sheet {len(out)}: {len(placed)} parts, {len(rest)} left")
-        return out
-
-    def used(sheet: list[dict]) -> float:
-        return sum(area[str(pl["geometry_id"])] for pl in sheet) / sheet_area
-
-    def search(seed: int) -> list[list[dict]]:
-        sheets = fill(list(geoms), rules.search_iterations, seed)
-        m = 2
-        while len(sheets) > fewest and m <= min(len(sheets), _RENEST_MOST) and time.perf_counter() < deadline:
-            emptiest = sorted(range(len(sheets)), key=lambda k: (used(sheets[k]), k))[:m]
-            if sum(used(sheets[k]) for k in emptiest) > (m - 1) * max(used(s) for s in sheets):
-                m += 1
-                continue
-            if progress:
-                progress(f"seed {seed}: nesting the {m} emptiest sheets again into {m - 1}")
-            again = fill([str(pl["geometry_id"]) for k in emptiest for pl in sheets[k]], 2 * rules.search_iterations,
-                         seed, most=m - 1)
-            if again:
-                sheets = [s for k, s in enumerate(sheets) if k not in emptiest] + again
-                m = 2
-            else:
-                m += 1
-        return sheets
-
-    fewest = math.ceil(sum(area.values()) / sheet_area - 1e-9)
-    best = None
-    for seed in range(rules.seed, rules.seed + _RESTARTS):
-        if best is not None and (len(best) <= fewest or time.perf_counter() >= deadline):
+    search = _Search(parts, rules, time.time() + rules.time_limit_s, progress)
+    seeds = list(range(rules.seed, rules.seed + _RESTARTS))
+    if workers is not None and workers.n > 1 and len(seeds) > 1:
+        if progress:
+            progress(f"seeds {seeds[1]}..{seeds[-1]} on the workers, seed {seeds[0]} here")
+        pending = workers.map_async(_search_seed, seeds[1:], context=search)
+        found = [search.search(seeds[0])] + pending.result()
+    else:
+        found = None
+    used, best, capped = search.used, None, False
+    for k, seed in enumerate(seeds):
+        if best is not None and (len(best) <= search.fewest or time.time() >= search.deadline):
             break
-        found = search(seed)
+        sheets, cut = found[k] if found is not None else search.search(seed)
+        capped = capped or cut
         # fewest sheets; then the emptiest last sheet (the larger offcut); then the first seed
-        if best is None or (len(found), used(min(found, key=used))) < (len(best), used(min(best, key=used))):
-            best = found
+        if best is None or (len(sheets), used(min(sheets, key=used))) < (len(best), used(min(best, key=used))):
+            best = sheets
     sheets = best
     sheets.sort(key=lambda s: -used(s))
     placements = tuple(Placement(str(pl["geometry_id"]), k, math.degrees(pl["rotation"][0]) if pl["rotation"] else 0.0,
@@ -339,9 +374,10 @@ def unesting_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None)
     return Layout(rules, placements, name, time.perf_counter() - t0, {p.id: p for p in parts})
 
 
-def nest(parts: Sequence[FlatPart], rules: SheetRules, progress=None) -> Layout:
-    """All ``parts`` on sheets with u-nesting, checked by :func:`verify` (a layout that fails
-    the check raises GeometryError rather than reaching the cutter)."""
+def nest(parts: Sequence[FlatPart], rules: SheetRules, progress=None, workers=None) -> Layout:
+    """All ``parts`` on sheets with u-nesting (its seeds searched on ``workers`` when given),
+    checked by :func:`verify` (a layout that fails the check raises GeometryError rather than
+    reaching the cutter)."""
     rules.check()
     if not parts:
         return Layout(rules, (), "none", 0.0, {})
@@ -350,7 +386,7 @@ def nest(parts: Sequence[FlatPart], rules: SheetRules, progress=None) -> Layout:
         raise InputError("flat parts need unique ids: " + ", ".join(sorted({i for i in ids if ids.count(i) > 1})))
     if progress:
         progress(f"nesting {len(parts)} parts on {rules.length_mm:g} x {rules.width_mm:g} mm sheets")
-    layout = unesting_layout(parts, rules, progress)
+    layout = unesting_layout(parts, rules, progress, workers)
     problems = verify(layout)
     if problems:
         raise GeometryError(f"the nested layout fails its check: {problems[0]} (and {len(problems) - 1} more)")

@@ -2,7 +2,9 @@
 pictures and what a laser shop quotes by (sheets, utilisation, cut length, pierces).
 
 The layout is made once per Build (:func:`sheet_layout`, remembered for the Build's life) and
-read by every writer that needs it: the DXF writer and the BOM.
+read by every writer that needs it: the DXF writer and the BOM. Given the caller's BuildCache,
+a layout is also kept for as long as the cache lives, under the content of its flat parts and
+sheet rules: a rebuild whose flat parts came out the same is not nested again.
 """
 
 from __future__ import annotations
@@ -22,9 +24,10 @@ def sheet_rules(project) -> SheetRules:
     return project.section("sheets")
 
 
-def sheet_layout(build, progress=None) -> list[tuple[str, Layout]]:
+def sheet_layout(build, progress=None, workers=None, cache=None) -> list[tuple[str, Layout]]:
     """[(material, layout)] of the Build's flat parts, one layout per sheet material; empty
-    when the Build has no flat parts."""
+    when the Build has no flat parts. The nester's seeds run on ``workers`` when given; with
+    ``cache`` (a BuildCache) a layout of the same flat parts and rules made before is reused."""
     if build in _LAYOUTS:
         return _LAYOUTS[build]
     parts = flat_parts(build.model)
@@ -32,9 +35,31 @@ def sheet_layout(build, progress=None) -> list[tuple[str, Layout]]:
     for p in parts:
         by_material.setdefault(f"{p.material}", []).append(p)
     rules = sheet_rules(build.project) if parts else None
-    out = [(m, nest(ps, rules, progress)) for m, ps in by_material.items()]
+
+    def layout(ps: list[FlatPart]) -> Layout:
+        make = lambda: nest(ps, rules, progress, workers)  # noqa: E731
+        if cache is None:
+            return make()
+        found, hit = cache.get(layout_key(ps, rules), make)
+        if hit and progress:
+            progress(f"{len(ps)} flat parts as before: their layout kept ({found.sheet_count} sheets)")
+        return found
+
+    out = [(m, layout(ps)) for m, ps in by_material.items()]
     _LAYOUTS[build] = out
     return out
+
+
+def layout_key(parts: list[FlatPart], rules: SheetRules) -> tuple:
+    """What a layout depends on: the sheet rules and every flat part as it would be cut (its
+    id, outline, cuts, holes, engraving and frame), as a digest."""
+    import hashlib
+    import pickle
+
+    digest = hashlib.sha256()
+    for p in parts:
+        digest.update(pickle.dumps(p, protocol=pickle.HIGHEST_PROTOCOL))
+    return ("sheet-layout", rules, digest.hexdigest())
 
 
 def sheet_summary(layouts: list[tuple[str, Layout]]) -> dict:
@@ -93,12 +118,12 @@ def draw_sheet(placed: list[FlatPart], rules: SheetRules, path: Path, title: str
     return path
 
 
-def write_cut_sheets(build, folder: Path, progress=None) -> dict[str, Path]:
+def write_cut_sheets(build, folder: Path, progress=None, workers=None, cache=None) -> dict[str, Path]:
     """``folder/sheet-NN.dxf`` and ``.png`` (nested sheets) and ``folder/parts/<id>.dxf`` (one flat
     pattern each); nothing when the Build has no flat parts."""
     from .dxf import part_document, sheet_document, write_dxf
 
-    layouts = sheet_layout(build, progress)
+    layouts = sheet_layout(build, progress, workers, cache)
     if not layouts:
         return {}
     folder = Path(folder)

@@ -42,7 +42,7 @@ def _step(build, folder: Path, options) -> dict[str, Path]:
 def _bom(build, folder: Path, options) -> dict[str, Path]:
     from ..drawings.sheets import sheet_layout, sheet_summary
 
-    layouts = sheet_layout(build, options.get("progress"))
+    layouts = sheet_layout(build, options.get("progress"), options.get("workers"), options.get("cache"))
     sheets = sheet_summary(layouts) if layouts else None
     out = {
         "bom_csv": write_bom_csv(build.model, folder / "bom.csv"),
@@ -57,7 +57,7 @@ def _bom(build, folder: Path, options) -> dict[str, Path]:
 def _dxf(build, folder: Path, options) -> dict[str, Path]:
     from ..drawings.sheets import write_cut_sheets
 
-    return write_cut_sheets(build, folder / "dxf", options.get("progress"))
+    return write_cut_sheets(build, folder / "dxf", options.get("progress"), options.get("workers"), options.get("cache"))
 
 
 def _bender(build, folder: Path, options) -> dict[str, Path]:
@@ -97,7 +97,10 @@ def write_outputs(build, out_dir: str | os.PathLike, *, writers: Iterable[str] |
                   skip: Iterable[str] = (), **options) -> dict[str, Path]:
     """Run the build's writers (or ``writers``), less ``skip``, into ``out_dir``, replacing the
     folder as a whole only when every one succeeded. Returns the final path of every file,
-    keyed as the writers key them."""
+    keyed as the writers key them. Options the writers read: ``progress`` (a callable taking a
+    line), ``workers`` (fabkernel.parallel.Workers: the nester's seeds run on them), ``cache``
+    (the BuildCache of the build: a layout of unchanged flat parts is kept), ``size`` (the
+    preview's pixels)."""
     names = [n for n in (build.writers if writers is None else writers) if n not in set(skip)]
     unknown = [n for n in names if n not in WRITERS]
     if unknown:
