@@ -268,19 +268,21 @@ def test_real_r_min(recordings, label):
 
 
 @pytest.mark.slow
-def test_real_r_min_is_local_against_global_smoothing(recordings):
+def test_real_r_min_is_local_against_global_smoothing(recordings, workers):
     """Rounding only where the movement turns too tight keeps most of it: the pooled p95
     deviation is a fraction of what one smoothing weight for the whole curve needs (the
     benchmark asks <= 0.25 over all 82 curves; a local smoothing penalty reached 0.8-0.9)."""
+    from fabkernel.designs.stages import _fit_job
+
     glob = load_benchmark("bench_curves_fit").global_smoothing  # one weight for the whole curve
-    ours, base = [], []
     data = recordings["85_02.c3d"]
-    for label in ["LFRM", "RELB", "RFHD"]:
-        P = data[label]
-        c = fit(P, tol=1.0, r_min=R_MIN, name=label, tube_radius=21.2)
+    labels = ["LFRM", "RELB", "RFHD"]
+    fits = workers.map_async(_fit_job, [(label, data[label], 1.0, R_MIN) for label in labels])  # on the workers
+    base = [glob(data[label], R_MIN)[0] for label in labels]  # meanwhile here
+    ours = []
+    for label, c in zip(labels, fits.result()):
         assert occ_min_radius(c.edge)[0] >= R_MIN * (1 - 1e-9)
-        ours.append(occ_deviation(c.edge, P, 1.0))
-        base.append(glob(P, R_MIN)[0])
+        ours.append(occ_deviation(c.edge, data[label], 1.0))
     ratio = np.percentile(np.concatenate(ours), 95) / np.percentile(np.concatenate(base), 95)
     assert ratio <= 0.4, ratio
 
@@ -374,7 +376,7 @@ def test_tol_decides_how_calm_a_rounded_curve_is():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("label", ["LHEE", "LKNE"])
-def test_real_rounded_curve_is_the_nearest_r_min_allows(recordings, label):
+def test_real_rounded_curve_is_the_nearest_r_min_allows(recordings, label, workers):
     """At r_min 350 (the example's), 85_02's heel and knee turn tighter than r_min over most
     of their length. The curve is the nearest that keeps r_min, where the walker's rounded
     path alone lags the movement: its median deviation is at most 0.55 of the walker's (the
@@ -383,14 +385,16 @@ def test_real_rounded_curve_is_the_nearest_r_min_allows(recordings, label):
     fifth of tol), and the smaller tol gives the nearer curve on the whole."""
     from fabkernel.curves._bspline import _to_edge
     from fabkernel.curves.fit import _fit_rounded, _Problem
+    from fabkernel.designs.stages import _fit_job
 
     P = recordings["85_02.c3d"][label]
+    tols = (5.0, 25.0)
+    fits = workers.map_async(_fit_job, [(label, P, tol, 350.0) for tol in tols])  # while the rest is measured here
     walker, _ = _fit_rounded(_Problem(np.asarray(P, float), 3, False, 5.0), 350.0, label)
     d_walk = occ_deviation(_to_edge(walker, label), P, 5.0)
     floor = _nearest_deviation(P, 350.0)
     dev = {}
-    for tol in (5.0, 25.0):
-        c = fit(P, tol=tol, r_min=350.0, name=label)
+    for tol, c in zip(tols, fits.result()):
         assert occ_min_radius(c.edge)[0] >= 350.0 * (1 - 1e-9)
         dev[tol] = d = occ_deviation(c.edge, P, tol)
         band = np.maximum(tol, floor + FIT_FORCED_SLACK * tol)
@@ -400,7 +404,7 @@ def test_real_rounded_curve_is_the_nearest_r_min_allows(recordings, label):
 
 
 @pytest.mark.slow
-def test_a_smaller_tol_never_gives_a_farther_or_calmer_curve(recordings):
+def test_a_smaller_tol_never_gives_a_farther_or_calmer_curve(recordings, workers):
     """HDM's left elbow at r_min 350 (its first 300 points, 10 s of the dance): r_min forces
     the curve off the movement over most of it. At tol 2, 5, 10 and 25 every point stays in
     its band, and as tol grows the mean distance of the points to the curve (OCC's
@@ -410,11 +414,14 @@ def test_a_smaller_tol_never_gives_a_farther_or_calmer_curve(recordings):
     curve is found at all: every rung of the ladder turns more than the nearest curve, so
     every tol gives the nearest curve; the knob acting is held by
     test_tol_decides_how_calm_a_rounded_curve_is and bench_curves_tol.)"""
+    from fabkernel.designs.stages import _fit_job
+
     P = np.asarray(recordings["HDM_mm_01-02_03_120.c3d"]["LELB"], float)[:300]
+    tols = (2.0, 5.0, 10.0, 25.0)
+    fits = workers.map_async(_fit_job, [(f"LELB {tol:g}", P, tol, 350.0) for tol in tols])  # the fits on the workers
     floor = _nearest_deviation(P, 350.0)
     seen = []
-    for tol in (2.0, 5.0, 10.0, 25.0):
-        c = fit(P, tol=tol, r_min=350.0, name=f"LELB {tol:g}")
+    for tol, c in zip(tols, fits.result()):
         assert occ_min_radius(c.edge)[0] >= 350.0 * (1 - 1e-9)
         d = occ_deviation(c.edge, P, 0.0)
         band = np.maximum(tol, floor + FIT_FORCED_SLACK * tol)
