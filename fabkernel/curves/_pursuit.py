@@ -13,7 +13,7 @@ back on the movement within a few look-ahead lengths.
 The path is where the curve fit starts when the movement turns tighter than ``r_min``: it
 keeps the radius but not tol (its averaging alone moves it 5-15 mm off a gentle movement), so
 the fit then pulls the curve back to the points as far as the radius allows (see
-:func:`fabkernel.curves.fit._pull`).
+:func:`fabkernel.curves.fit.pull._pull`).
 """
 
 from __future__ import annotations
