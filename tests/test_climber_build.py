@@ -285,6 +285,27 @@ def test_a_rebuild_is_the_build(built, stage_cache, workers):
         assert np.array_equal(cl.ips, cold.centrelines[name].ips) and cl.clr == cold.centrelines[name].clr, name
 
 
+def test_bars_are_kept_when_their_tubes_are(built, stage_cache, workers):
+    """A rebuild after a change that leaves the tubes as they were (the panels' fitting gap)
+    keeps the bars cut for them: the same parts, not cut again; the panels are made anew."""
+    import dataclasses
+
+    from fabkernel.designs import run
+
+    build, _, _ = built
+    project = build.project
+    gap = project.section("panels")
+    changed = project.replace(panels=dataclasses.replace(gap, fitting_gap_mm=gap.fitting_gap_mm + 1.0))
+    warm = run(changed, cache=stage_cache, workers=workers)
+    families = ("grid_bar", "vertical_bar")
+    before = {p.id: p for f in families for p in build.model.family(f)}
+    after = {p.id: p for f in families for p in warm.model.family(f)}
+    assert before and after.keys() == before.keys()
+    assert all(after[k] is before[k] for k in before)  # kept, not cut again
+    panels_before = {p.id: p for p in build.model.family("panel")}
+    assert any(p.id not in panels_before or p is not panels_before[p.id] for p in warm.model.family("panel"))
+
+
 def test_bad_project_leaves_nothing(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(EXAMPLE.read_text().replace('file = "sample"', 'file = "missing.c3d"'))

@@ -51,6 +51,15 @@ class BuildCache:
         self.store[key] = value
         return value, False
 
+    def find(self, key: Hashable) -> Any | None:
+        """What was kept under ``key``, or None: for a stage that makes its value elsewhere
+        (on the workers, while the caller goes on) and keeps it with :meth:`keep`."""
+        return self.store.get(key)
+
+    def keep(self, key: Hashable, value: Any) -> Any:
+        self.store[key] = value
+        return value
+
 
 @dataclass(frozen=True, eq=False)
 class MotionStage:
