@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import tables
-from ..details.bars import BarJob, bar_ends, crowded, make_bar
+from ..details.bars import BarJob, bar_ends, bars_key, crowded, make_bar
 from ..errors import InputError
 from ..findings import Finding
 from ..forms import Rail, grid_stations, ladder_grid, support_stations, supports
@@ -182,16 +182,6 @@ def _surface(s: SurfaceSpec, ground, combined_points: np.ndarray):
     return protective_surface(ground.samples(), combined_points, margin=s.margin_mm, layers=layers, ground_z=0.0)
 
 
-def _bars_key(index: TubeIndex, jobs: list[BarJob]) -> tuple:
-    """What the bars' solids depend on: every tube's bend points, die and section, and the
-    bar jobs themselves (ends, section, family, drill points), as a digest."""
-    import hashlib
-    import pickle
-
-    tubes = tuple(sorted((name, digest, index.sections[name].name) for name, (digest, _) in index.geometry.items()))
-    return ("bars", tubes, hashlib.sha256(pickle.dumps(jobs, protocol=pickle.HIGHEST_PROTOCOL)).hexdigest())
-
-
 def build(project: Project, *, cache: BuildCache | None = None, workers: Workers | None = None,
           progress: Progress | None = None) -> Build:
     cache = cache if cache is not None else BuildCache()
@@ -222,11 +212,9 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     centrelines = edges.centrelines
     index = TubeIndex(centrelines, sections)
     jobs, planned_ropes = progress.stage("parts: grids, supports, ropes", lambda: _bar_jobs(index.axes, st, sizes))
-    # the bars (most of the kernel work after the tubes) are cut on the workers while this
-    # process checks the clearances and makes the footings and the surface; bars cut before
-    # onto the same tubes are kept
-    bkey = _bars_key(index, jobs)
-    kept_bars = cache.find(bkey)
+    # the bars (most of the kernel work after the tubes) are cut on the workers while this process
+    # checks the clearances and makes the footings and the surface (kept if cut onto the same tubes)
+    kept_bars = cache.find(bkey := bars_key(index, jobs))
     pending = Pending(compute=lambda: kept_bars) if kept_bars is not None else workers.map_async(make_bar, jobs, context=index)
     pending_panels = None
     try:
@@ -248,8 +236,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
         pending_panels = workers.map_async(panel_stage.solid_job, plan.jobs())
         early = tubes + caps + [surface] + footings
         progress.stage("check: every solid valid (all but the bars)", lambda: check_parts_valid(early))
-        made = cache.keep(bkey, progress.stage("parts: bars, saddle-cut and drilled (waiting for the workers)",
-                                               pending.result, cached=kept_bars is not None))
+        made = cache.keep(bkey, progress.stage("parts: bars, saddle-cut and drilled (waiting for the workers)", pending.result, cached=kept_bars is not None))
         panels, panel_joints = panel_stage.panel_parts(plan, progress.stage("parts: panels (waiting for the workers)",
                                                                             pending_panels.result), edges.piece_id)
     except BaseException:

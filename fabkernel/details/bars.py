@@ -27,7 +27,7 @@ from fabkernel.parts.tube_index import TubeIndex
 from .holes import drill_part
 from .saddle import bar_between
 
-__all__ = ["BarJob", "BarResult", "bar_ends", "bar_passage", "branch_section", "make_bar", "steeper_ends"]
+__all__ = ["BarJob", "BarResult", "bar_ends", "bar_passage", "bars_key", "branch_section", "make_bar", "steeper_ends"]
 
 
 @dataclass(frozen=True)
@@ -208,6 +208,17 @@ def _slid(job: BarJob, index: TubeIndex, split: bool, angles: list[float], min_a
                     f"tube-{b.rails[0]} and {s1:+.0f} mm along tube-{b.rails[1]} to meet both at {min_angle:g} deg or more",
                     measured=max(abs(s0), abs(s1)), limit=window, location=(b.p0, b.p1)[k])
     return BarResult(parts, (note,) + made.findings, made.joints)
+
+
+def bars_key(index: TubeIndex, jobs: Sequence[BarJob]) -> tuple:
+    """What the bars :func:`make_bar` cuts from ``jobs`` onto ``index`` depend on, as a key for
+    a BuildCache: every tube's bend points, die and section, and the jobs themselves (ends,
+    section, family, drill points), as a digest."""
+    import hashlib
+    import pickle
+
+    tubes = tuple(sorted((name, digest, index.sections[name].name) for name, (digest, _) in index.geometry.items()))
+    return ("bars", tubes, hashlib.sha256(pickle.dumps(list(jobs), protocol=pickle.HIGHEST_PROTOCOL)).hexdigest())
 
 
 def make_bar(job: BarJob, index: TubeIndex, *, split: bool = True, slide: bool = True) -> BarResult:
