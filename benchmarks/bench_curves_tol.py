@@ -14,7 +14,7 @@ stretches, total turning, and the share of points where the tol 5 curve is farth
 tol 25 one. Targets: the tol 5 curve nearer than the tol 25 one on the whole (mean) on every
 curve; the tol 25 curve turning less in all than the tol 5 one; the median deviation at most
 0.8 x the baseline's. Also reported: on how many curves the tol 5 curve's worst point is no
-farther than the tol 25 one's (fit() does not hold this; see curves/fit.py::_calm_ladder).
+farther than the tol 25 one's (fit() does not hold this; see fabkernel/curves/fit/calm.py::_calm_ladder).
 """
 
 from __future__ import annotations

@@ -12,12 +12,13 @@ back on the movement within a few look-ahead lengths.
 
 The path is where the curve fit starts when the movement turns tighter than ``r_min``: it
 keeps the radius but not tol (its averaging alone moves it 5-15 mm off a gentle movement), so
-the fit then pulls the curve back to the points as far as the radius allows (see
-:func:`fabkernel.curves.fit.pull._pull`).
+the fit takes from it only the parameter and the tangents of the curve nearest the points
+that keeps the radius (see :mod:`fabkernel.curves.fit.cone`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -114,14 +115,24 @@ def _any_perp(d: np.ndarray) -> np.ndarray:
     return w / np.linalg.norm(w)
 
 
+def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of two 3-vectors (np.cross's own checks cost more than the product, and the
+    walker asks for thousands)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _norm3(v: np.ndarray) -> float:
+    return math.sqrt(v @ v)
+
+
 def _rotate(v: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """v rotated by the rotation vector omega (Rodrigues), renormalised."""
-    a = np.linalg.norm(omega)
+    a = _norm3(omega)
     if a < 1e-15:
         return v
     k = omega / a
-    out = v * np.cos(a) + np.cross(k, v) * np.sin(a) + k * (k @ v) * (1.0 - np.cos(a))
-    return out / np.linalg.norm(out)
+    out = v * math.cos(a) + _cross3(k, v) * math.sin(a) + k * (k @ v) * (1.0 - math.cos(a))
+    return out / _norm3(out)
 
 
 def pursue(points: np.ndarray, r_min: float, margin: float = PURSUIT_RADIUS_MARGIN) -> Pursuit:
@@ -165,9 +176,9 @@ def pursue(points: np.ndarray, r_min: float, margin: float = PURSUIT_RADIUS_MARG
         if j >= nD - 1:
             # at the end: stop on reaching the last point or once it is behind the walker
             rest = D[-1] - y
-            if np.linalg.norm(rest) <= h or rest @ d <= 0.0:
+            if _norm3(rest) <= h or rest @ d <= 0.0:
                 break
-        e = float(np.linalg.norm(D[j] - y))
+        e = _norm3(D[j] - y)
         L = L0 + PURSUIT_RETURN_GAIN * e
         # anticipate: the movement's tangent at x ahead meets the heading line at a corner
         # c ahead with angle phi; a fillet of radius r_min must start r tan(phi/2) before it
@@ -193,21 +204,21 @@ def pursue(points: np.ndarray, r_min: float, margin: float = PURSUIT_RADIUS_MARG
                 break
             t_idx = min(t_idx + win, nD - 1)
         g = D[t_idx] - y
-        gn = np.linalg.norm(g)
+        gn = _norm3(g)
         if gn > 1e-12:
             g = g / gn
-            c = float(np.clip(d @ g, -1.0, 1.0))
-            axis = np.cross(d, g)
-            an = np.linalg.norm(axis)
+            c = min(max(float(d @ g), -1.0), 1.0)
+            axis = _cross3(d, g)
+            an = _norm3(axis)
             if an < 1e-12:  # straight ahead or straight behind
-                axis = omega if np.linalg.norm(omega) > 0 else _any_perp(d)
-                an = np.linalg.norm(axis)
-            want = axis / an * min(np.arccos(c), turn)
+                axis = omega if _norm3(omega) > 0 else _any_perp(d)
+                an = _norm3(axis)
+            want = axis / an * min(math.acos(c), turn)
             # the steering itself moves at a limited rate: curvature ramps up and down over
             # PURSUIT_RAMP_SHARE * r_min, so the path is curvature-continuous and a cubic
             # spline can follow it without overshooting the radius
             dw = want - omega
-            dn = np.linalg.norm(dw)
+            dn = _norm3(dw)
             if dn > dturn:
                 dw *= dturn / dn
             omega = omega + dw

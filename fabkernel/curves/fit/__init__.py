@@ -5,9 +5,9 @@
 
 Algorithm (all numerics in numpy/scipy, OCC only stores the result), one module a step:
 :mod:`.lsq` (steps 1-2), :mod:`.rounding` (the walker's rounded curve of step 3),
-:mod:`.pull` (the pull of step 3), :mod:`.calm` (the nearest curve in rounds and the ladder of
-step 4), :mod:`.results` (what is returned); this module checks the input and verifies (step
-5).
+:mod:`.cone` (the cone program of steps 3-4), :mod:`.calm` (the nearest curve in rounds and
+the ladder of step 4), :mod:`.results` (what is returned); this module checks the input and
+verifies (step 5).
 
 1. Chord-length parameter ``u`` (mm), so ``|c''|`` is about the curvature.
 2. Least-squares B-spline with adaptive knots: start coarse, solve, correct the point
@@ -16,27 +16,24 @@ step 4), :mod:`.results` (what is returned); this module checks the input and ve
 3. ``r_min``: if the certificate finds a knot span tighter than ``r_min``, the movement is
    rounded geometrically (:mod:`fabkernel.curves._pursuit`): a walker whose heading turns no
    faster than 1 / r_min follows the cleaned points, starts tight turns early enough to round
-   them on their inside, and is back on the movement soon after. Its path, averaged so the
-   curvature ramps, is fitted within 0.5 mm on even knots ``r_min / 4`` apart, whatever
-   ``tol``, so that what follows is the same for every ``tol``. Should the spline still
-   overshoot the radius, the walk is repeated with a wider radius; a local
-   smoothing penalty is the last resort. That curve keeps ``r_min`` but lags the movement by
-   5-15 mm even where it is gentle, so it is only the start: its poles are then pulled to
-   the curve nearest the points (Huber least squares) under a penalty on the sampled
-   curvature (:func:`.pull._pull`), the same whatever ``tol``. Where the movement is gentler than
-   ``r_min`` that curve comes back onto it; spans it leaves too tight take the rounded
-   curve's poles back.
+   them on their inside, and is back on the movement soon after. Its path lags the movement
+   by 5-15 mm even where it is gentle, so it only gives the parameter (its arc length), the
+   points' places on it and its tangents. With those held, the curve nearest the points
+   (Huber least squares) that keeps ``r_min`` is a convex problem in the poles
+   (:mod:`.cone`: the speed bound along the tangents is linear, the bound on ``|c''|`` a
+   second-order cone), solved to its optimum on even knots ``r_min / 2`` apart; the
+   parameters and tangents are then taken from the result and the problem solved again,
+   while that brings the curve nearer. All of it is the same whatever ``tol``.
 4. What ``tol`` decides there (:func:`.calm._calm_ladder`): how calm the curve may be. For a
    tolerance t each point may lie within t, or, where the nearest curve is farther (what
-   ``r_min`` forces), within that distance plus a fifth of t. Calm curves are made inside
-   those bands, straightened at a smoothing length of ``r_min / 2``, on a fixed ladder of t
-   (1 to 256 mm in steps of sqrt 2), each rung from the one below, whatever ``tol`` was
-   asked; ``tol`` says how far up the ladder the curve may go. So every ``tol`` chooses
-   among the same curves, and a smaller ``tol`` never gives a calmer curve nor one farther
-   from the points on the mean. No point is ever farther than its band. The points beyond
-   ``tol`` are reported as
-   :class:`ForcedStretch` es: there no curve keeping ``r_min`` (that the pull finds) comes
-   within ``tol``.
+   ``r_min`` forces), within that distance plus a fifth of t. The calm curves are the
+   calmest within those bands (the cone program again: least bending at a smoothing length
+   of ``r_min / 2``, every point held inside its band), on a fixed ladder of t (1 to 256
+   mm, doubling), whatever ``tol`` was asked; ``tol`` says how far up the ladder the curve
+   may go. So every ``tol`` chooses among the same curves, and a smaller ``tol`` never gives
+   a calmer curve nor one farther from the points on the mean. No point is ever farther than
+   its band. The points beyond ``tol`` are reported as :class:`ForcedStretch` es: there no
+   curve keeping ``r_min`` (that the cone program finds) comes within ``tol``.
 5. Both guarantees are verified on the final curve: deviation by projecting every point
    (the parametric residual is an upper bound on the distance), radius by the polynomial
    certificate (Bernstein bounds, no sampling gap) plus dense sampling for the reported value.

@@ -7,89 +7,115 @@ import numpy as np
 from fabkernel.curves import _rmin
 from fabkernel.curves._bspline import _Spline
 from .lsq import _Problem, _deviations, _newton_foot, _span_gauss
-from .rounding import FIT_BEAM_FACTOR, _fit_rounded
-from .pull import _halve, _huber_sum, _pull, _pulled, _span_poles
+from . import cone
+from .rounding import FIT_BEAM_FACTOR, _fit_rounded, _reseat
 
-#: Rounds of _relax at most, on every rung of the ladder; with halved shares a pole's is gone
-#: after five, so this is a guard, and the rung below is the answer if it is reached.
-FIT_RELAX_ROUNDS = 60
-#: _calm's bending penalty has a smoothing length of this share of r_min: features shorter
-#: than a bend radius are what a calmer curve leaves out.
+#: The calm curves' bending energy has a smoothing length of this share of r_min: features
+#: shorter than a bend radius are what a calmer curve leaves out.
 FIT_CALM_SIGMA = 0.5
-#: A calm curve counts a point from this share of its rung's tolerance inside its band, so
-#: that the blend in _relax has little left to take back.
-FIT_CALM_INSET = 0.1
 #: Where r_min forces the curve off the movement, it may lie this share of tol farther than
 #: the nearest curve: room for the calm curve to pass (the nearest curve's own distance is
-#: what no curve keeping r_min, as found by the pull, improves on).
+#: what no curve keeping r_min, as found by the cone program, improves on).
 FIT_FORCED_SLACK = 0.2
-#: The pull is a local descent: from the walker's curve it settles where the rounding lagged
-#: the movement, and pulling again from there gains little. The nearest curve is therefore
-#: sought in rounds (_nearest): the curve so far straightened within wide bands, this share of
-#: r_min (35 mm at 350) or its own distance plus a fifth of that, then pulled again. A round is
-#: kept if it lowers the pull's Huber sum, and the rounds go on while one lowers it by at
-#: least FIT_NEAREST_GAIN, FIT_NEAREST_ROUNDS at most. On bench_curves_tol's 82 curves
-#: (r_min 350) the median deviation at tol 5 fell from 63 to 45 mm (the walker's: 70), the
-#: tol 5 curve became nearer than the tol 25 one on the mean on 81 curves instead of 70, and
-#: a fit took 2.6 times as long.
-FIT_NEAREST_BAND = 0.1
+#: The nearest curve is a sum of squares up to this share of r_min (2.5 mm at r_min 127) and
+#: grows only linearly beyond (Huber, by reweighting): points a turn forces far away do not
+#: drag the curve off the points it can still reach.
+FIT_NEAREST_HUBER = 0.02
+#: Bending weight of the nearest curve, as (share of the Huber length)^2 per mm of r_min: it
+#: only decides the shape where neither a point nor the radius does (between the points).
+FIT_NEAREST_FAIR = 0.1
+#: The nearest curve is sought in rounds (_nearest): each a cone program from the parameters
+#: and tangents of the curve before; a round is kept if it lowers the Huber sum, and the
+#: rounds go on while one lowers it by at least FIT_NEAREST_GAIN, FIT_NEAREST_ROUNDS at most.
 FIT_NEAREST_ROUNDS = 4
-FIT_NEAREST_GAIN = 0.005
+FIT_NEAREST_GAIN = 0.01
 #: The rounded curve the nearest curve starts from is fitted to the walker's path as for this
 #: tol (mm), whatever tol was asked, so that the nearest curve, and every rung of the ladder
-#: made from it, is the same for every tol. (The rounded path is gentle, and its even knots
-#: r_min / 4 apart already hold it: on 16 benchmark curves at r_min 350 the rounded curve
-#: came out the same, pole for pole, for tol 1, 5, 25 and 100.)
+#: made from it, is the same for every tol.
 FIT_NEAREST_TOL_MM = 1.0
+#: Knot spacing of the nearest curve, and so of every rung of the ladder, as a share of
+#: r_min. (The rounded curve it starts from has knots a quarter of r_min apart, which a
+#: least-squares cubic needs to follow the walker's curvature; the cone program holds the
+#: radius itself and needs no such margin.) On the windows of bench_curves_fit a half kept
+#: every test of the fit and halved the poles; a whole one lost tol 2 beside a rounded corner.
+FIT_NEAREST_SPAN = 0.5
 #: What tol decides where r_min shapes the curve is how calm it may be, and the calm curves
 #: are made on this ladder of tolerances (mm, steps of sqrt 2), each from the one before,
 #: whatever tol was asked: a tol takes the calmest rung that keeps within its bands. Every
 #: tol then chooses from the same curves, and a smaller tol can never take a calmer or a
 #: farther one (_calm_ladder). Above the top rung tol makes no calmer curve.
-FIT_CALM_LADDER_MM = tuple(2.0 ** (j / 2) for j in range(17))
+FIT_CALM_LADDER_MM = tuple(2.0**j for j in range(9))
 #: A rung is taken only if it is calmer than the rung taken before it by this share of its
 #: turning (less would be within what two ways of measuring turning differ by), and no
 #: nearer the points on the mean.
 FIT_LADDER_CALMER = 1e-3
+#: A rung's residuals are held this share inside their bands: room for the solver's own
+#: tolerance.
+FIT_CALM_INSIDE = 1e-4
+#: Inside its band a point still pulls the calm curve with this weight (against 1 for the
+#: nearest curve): enough to make the optimum unique, too little to undo the calming.
+FIT_CALM_PULL = 1e-2
 #: Sample spacing (mm of parameter, about arc length) of the search for each point's nearest
 #: place on a rung (_distances).
 FIT_LADDER_SAMPLE_MM = 2.0
 
 
 def _nearest(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.ndarray]:
-    """The curve nearest the points that keeps r_min (whatever tol): the walker's rounded
-    curve, pulled back to the points, then straightened and pulled again in rounds while that
-    brings it nearer (FIT_NEAREST_BAND)."""
-    sp, u = _fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM)
-    sp, u = _pulled(pb, sp, u, r_min)
+    """The curve nearest the points that keeps r_min (whatever tol), on the walker's rounded
+    curve's knots: the cone program solved from the rounded curve's parameters and tangents,
+    then again from each result's, while that lowers the Huber sum (FIT_NEAREST_GAIN).
+
+    The cone program only needs the rounded curve's parameters and tangents, not its radius:
+    the walker's first path is taken as it is. Only if no round passes the certificate does
+    the rounding walk again with wider radii until its own curve keeps r_min, the answer then
+    if the rounds still fail."""
+    sp, u = _fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM, strict=False)
+    sp, u, kept = _nearest_rounds(pb, sp, u, r_min, _nearest_knots(sp, r_min))
+    if kept is None:
+        sp, u = _fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM)
+        sp, u, _ = _nearest_rounds(pb, sp, u, r_min, _nearest_knots(sp, r_min))
+    return sp, u
+
+
+def _nearest_knots(rounded: _Spline, r_min: float) -> _Spline:
+    """Even knots FIT_NEAREST_SPAN * r_min apart on the rounded curve's parameter (about its
+    arc length)."""
+    a, b = rounded.breaks[0], rounded.breaks[-1]
+    n = max(int(np.ceil((b - a) / (FIT_NEAREST_SPAN * r_min))), rounded.k + 1 if rounded.periodic else 1)
+    return _Spline(np.linspace(a, b, n + 1), rounded.k, rounded.periodic)
+
+
+def _nearest_rounds(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, knots: _Spline):
+    """The rounds of _nearest from ``sp``, each on the knots of ``knots``: (curve, parameters,
+    rounds kept), rounds kept None if ``sp`` breaks r_min and no round mended it."""
     dev, u = _deviations(pb, sp, u)
-    cost = _huber_sum(dev, r_min)
-    wide = FIT_NEAREST_BAND * r_min
-    bending = _calm_bending(pb, r_min)
+    kept = 0 if not _rmin.violations(sp, r_min).any() else None
+    cost = _huber_sum(dev, r_min) if kept is not None else np.inf
+    hub = FIT_NEAREST_HUBER * r_min
+    fair = (FIT_NEAREST_FAIR * hub) ** 2 * r_min
     for _ in range(FIT_NEAREST_ROUNDS):
-        straight, u_s = _pull(pb, sp, u, r_min, band=np.maximum(wide, dev + FIT_FORCED_SLACK * wide), bending=bending)
-        sp2, u2 = _pulled(pb, straight, u_s, r_min)
-        if _rmin.violations(sp2, r_min).any():
+        # Huber by reweighting: a point beyond hub counts as hub * d, not d^2
+        weight = np.where(dev > hub, hub / np.maximum(dev, 1e-12), 1.0)
+        new = cone.solve(pb.X, knots, u, r_min, cone.tangents(sp, knots), weight, fair)
+        if new is None or _rmin.violations(new, r_min).any():
             break
-        dev2, u2 = _deviations(pb, sp2, u2)
+        # the curve moved farther than a projection step follows a point's foot
+        dev2, u2 = _deviations(pb, new, _reseat(pb, new, u, r_min))
         cost2 = _huber_sum(dev2, r_min)
         if cost2 >= cost:
             break
         gain = 1.0 - cost2 / cost
-        sp, u, dev, cost = sp2, u2, dev2, cost2
+        sp, u, dev, cost = new, u2, dev2, cost2
+        kept = (kept or 0) + 1
         if gain < FIT_NEAREST_GAIN:
             break
-    return sp, u
+    return sp, u, kept
 
 
-def _calm(pb: _Problem, near: _Spline, u_n: np.ndarray, band: np.ndarray, r_min: float,
-          inset: float) -> tuple[_Spline, np.ndarray]:
-    """A calmer curve than the nearest, as far as the bands let it: the same pull, from the
-    nearest curve, with a bending energy of smoothing length FIT_CALM_SIGMA * r_min, and
-    with a point counting only by how far it lies beyond FIT_CALM_INSET of its band (more
-    each round). Where the bands leave room the curve straightens; where they do not it stays
-    at their edge; r_min is held by the same radius penalty."""
-    return _pull(pb, near, u_n, r_min, band=band - inset, bending=_calm_bending(pb, r_min))
+def _huber_sum(dev: np.ndarray, r_min: float) -> float:
+    """What the nearest curve makes small: squares up to FIT_NEAREST_HUBER * r_min, linear beyond."""
+    c = FIT_NEAREST_HUBER * r_min
+    return float(np.where(dev <= c, dev * dev, c * (2.0 * dev - c)).sum())
 
 
 def _calm_bending(pb: _Problem, r_min: float) -> float:
@@ -105,33 +131,42 @@ def _calm_ladder(pb: _Problem, near: _Spline, u_n: np.ndarray, r_min: float) -> 
     curve is farther (there r_min forces the curve away), that distance plus
     FIT_FORCED_SLACK * t. The bands of a smaller t lie inside those of a larger one.
 
-    The calm curves are made on FIT_CALM_LADDER_MM, not at tol: rung tau is made calm within
-    tau's bands (``_relax``) from the rung below it, the first from the nearest curve. The
-    ladder is the same for every tol; tol only says how far up it goes: every rung up to tol
-    keeps within tol's bands, and above tol the climb goes on while a rung still does. The
-    curve returned is the last rung on the way that was calmer than the one taken before it
-    and no nearer the points on the mean (the nearest curve is the first taken). A larger
-    tol climbs at least as far, so it takes the same curve or a later one: no less calm and
-    no nearer the points on the whole, whatever the data.
+    The calm curves are made on FIT_CALM_LADDER_MM, not at tol: rung tau is the calmest curve
+    within tau's bands, the cone program with a bending energy of smoothing length
+    FIT_CALM_SIGMA * r_min, every residual held inside its band, on the nearest curve's knots,
+    parameters and tangents. The nearest curve meets every rung's conditions, so every rung
+    has a solution, and since the bands grow with tau a higher rung is never less calm by the
+    program's own measure. The ladder is the same for every tol; tol only says how far up it
+    goes: every rung up to tol keeps within tol's bands, and above tol the climb goes on while
+    a rung still does. The curve returned is the last rung on the way that was calmer than the
+    one taken before it and no nearer the points on the mean (the nearest curve is the first
+    taken). A larger tol climbs at least as far, so it takes the same curve or a later one: no
+    less calm and no nearer the points on the whole, whatever the data.
 
     The worst point is not held so: where r_min forces the curve far off, a calmer curve may
     cut across the deepest forced stretch and come nearer its worst point than the nearest
-    curve does (the nearest curve is nearest on the whole, not at every point). Holding the
-    max distance and the 95th percentile as well froze the ladder at its first rungs: on
-    HDM LFHD every rung from 2.8 mm on comes nearer the worst point (by up to 1.7 mm of
-    177), and 3 of bench_curves_tol's 12 quick curves got the same curve at tol 5, 10 and 25.
+    curve does (the nearest curve is nearest on the whole, not at every point).
     """
     dev_n, u_n = _deviations(pb, near, u_n)
+    # each point's band is measured from its nearest place on the whole curve, where the
+    # projection near its own parameter may have settled on a farther branch
+    u_f, d_f = _feet(near, pb.X)
+    u_n = np.where(d_f < dev_n, u_f, u_n)
+    dev_n = np.minimum(d_f, dev_n)
     tol_band = np.maximum(pb.tol, dev_n + FIT_FORCED_SLACK * pb.tol)
     best, u_best, taken = near, u_n, _ladder_measures(pb, near)
-    cur, u_cur = near, u_n
+    t0 = cone.tangents(near)
+    weight = np.full(len(pb.X), FIT_CALM_PULL)
+    bending = _calm_bending(pb, r_min)
     for tau in FIT_CALM_LADDER_MM:
-        band = np.maximum(tau, dev_n + FIT_FORCED_SLACK * tau)
-        sp, u = _relax(pb, cur, u_cur, band, r_min, FIT_CALM_INSET * tau)
-        dev, u = _deviations(pb, sp, u)
+        # held a little inside, for the solver's own tolerance
+        band = np.maximum(tau, dev_n + FIT_FORCED_SLACK * tau) * (1.0 - FIT_CALM_INSIDE)
+        sp = cone.solve(pb.X, near, u_n, r_min, t0, weight, bending, band=band)
+        if sp is None or _rmin.violations(sp, r_min).any():
+            break
+        dev, u = _deviations(pb, sp, u_n)
         if tau > pb.tol and (dev > tol_band).any():
             break
-        cur, u_cur = sp, u
         m = _ladder_measures(pb, sp)
         if m[1] <= taken[1] * (1.0 - FIT_LADDER_CALMER) and m[0] >= taken[0]:
             best, u_best, taken = sp, u, m
@@ -145,10 +180,16 @@ def _ladder_measures(pb: _Problem, sp: _Spline) -> tuple[float, float]:
 
 
 def _distances(sp: _Spline, X: np.ndarray, step: float = FIT_LADDER_SAMPLE_MM) -> np.ndarray:
-    """Each point's distance to the nearest place on the whole curve: the nearest of samples
-    ``step`` apart in the parameter (about arc length), then Newton steps within a sample
-    spacing of it. (The projection in _deviations follows a point's own parameter, which in a
-    tight rounded turn may settle on a farther branch: an upper bound, not the distance.)"""
+    """Each point's distance to the nearest place on the whole curve (:func:`_feet`)."""
+    return _feet(sp, X, step)[1]
+
+
+def _feet(sp: _Spline, X: np.ndarray, step: float = FIT_LADDER_SAMPLE_MM) -> tuple[np.ndarray, np.ndarray]:
+    """Each point's nearest place on the whole curve: (its parameter, its distance). The
+    nearest of samples ``step`` apart in the parameter (about arc length), then Newton steps
+    within a sample spacing of it. (The projection in _deviations follows a point's own
+    parameter, which in a tight rounded turn may settle on a farther branch: an upper bound,
+    not the distance.)"""
     from scipy.spatial import cKDTree
 
     a, b = sp.breaks[0], sp.breaks[-1]
@@ -159,7 +200,7 @@ def _distances(sp: _Spline, X: np.ndarray, step: float = FIT_LADDER_SAMPLE_MM) -
         du, dist = _newton_foot(sp, X, u)
         un = sp.wrap(np.clip(u + du, us[j] - step, us[j] + step))
         u = np.where(np.linalg.norm(sp(un) - X, axis=1) <= dist, un, u)
-    return np.linalg.norm(sp(u) - X, axis=1)
+    return u, np.linalg.norm(sp(u) - X, axis=1)
 
 
 def _turning(sp: _Spline, per_span: int = 8) -> float:
@@ -169,32 +210,3 @@ def _turning(sp: _Spline, per_span: int = 8) -> float:
     d1, d2 = sp(uq, 1), sp(uq, 2)
     speed2 = np.maximum(np.einsum("ij,ij->i", d1, d1), 1e-300)
     return float((np.linalg.norm(np.cross(d1, d2), axis=1) / speed2 * wq).sum())
-
-
-def _relax(pb: _Problem, near: _Spline, u_n: np.ndarray, band: np.ndarray, r_min: float,
-           inset: float) -> tuple[_Spline, np.ndarray]:
-    """The curve ``near`` made as calm as ``band`` (mm, per point) lets it; ``near`` must
-    keep r_min and lie within the bands.
-
-    ``_calm`` straightens the curve inside the bands (counting a point from ``inset`` inside
-    its band); then around every point outside its band, and every span tighter than r_min,
-    the calm curve's poles go back towards ``near``'s (same knots; shares halved, faded from
-    pole to pole) until neither is left. ``near`` itself is inside every band and keeps
-    r_min, so this ends, and no point is ever farther from the result than its band.
-    """
-    calm, u_c = _calm(pb, near, u_n, band, r_min, inset)
-    alpha = np.ones(near.n_poles)  # each pole's share of the calm curve
-    for _ in range(FIT_RELAX_ROUNDS):
-        sp = near.with_poles(near.P + alpha[:, None] * (calm.P - near.P))
-        ua, ub = pb.correct(sp, u_n), pb.correct(sp, u_c)
-        ra, rb = pb.residual(sp, ua), pb.residual(sp, ub)
-        u = np.where(ra <= rb, ua, ub)
-        over = np.minimum(ra, rb) > band
-        viol = _rmin.violations(sp, r_min)
-        if not over.any() and not viol.any():
-            return sp, u
-        if not alpha.any():
-            break
-        spans = np.union1d(sp.span_of(u[over]), np.flatnonzero(viol))
-        alpha = _halve(alpha, _span_poles(sp, spans), near.periodic)
-    return near, u_n

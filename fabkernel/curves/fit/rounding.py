@@ -47,11 +47,13 @@ FIT_ROUND_PROJECT_STEP = 0.01
 FIT_RMIN_MARGIN = 1.01
 
 
-def _fit_rounded(pb: _Problem, r_min: float, name: str, tol: float | None = None) -> tuple[_Spline, np.ndarray]:
+def _fit_rounded(pb: _Problem, r_min: float, name: str, tol: float | None = None,
+                 strict: bool = True) -> tuple[_Spline, np.ndarray]:
     """Fit the rounded path (within FIT_ROUND_KEEP of ``tol``, pb.tol if not given); walk again
     with a wider radius while the spline's own overshoot still breaks r_min, and smooth
-    locally only as the last resort."""
-    for margin in FIT_ROUND_MARGINS:
+    locally only as the last resort. Not ``strict``: the first walk's curve, whatever its
+    radius."""
+    for margin in FIT_ROUND_MARGINS if strict else FIT_ROUND_MARGINS[:1]:
         pt, idx, e = _rounded_problem(pb, r_min, margin, pb.tol if tol is None else tol)
         far = e > FIT_ROUND_LOST * r_min
         if far.any() or len(pt.X) < pt.k + 1:
@@ -70,7 +72,7 @@ def _fit_rounded(pb: _Problem, r_min: float, name: str, tol: float | None = None
         sp = _Spline(np.linspace(0.0, pt.U, n_spans + 1), pt.k, pt.periodic)
         lam = np.zeros(n_spans)
         sp, ut, lam = _fit_tol(pt, sp, pt.u.copy(), lam)
-        if not _rmin.violations(sp, r_min).any():
+        if not strict or not _rmin.violations(sp, r_min).any():
             break
     else:
         sp, ut, lam = _enforce_rmin(pt, sp, ut, lam, r_min, name)
