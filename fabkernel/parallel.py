@@ -106,6 +106,13 @@ class Pending:
         self._compute = compute
         self._on_broken = on_broken
         self._results: list | None = None
+        self._upstream: Pending | None = None
+
+    def then(self, fn: Callable[[list], list]) -> "Pending":
+        """A Pending whose result is ``fn`` of this one's; cancelling it cancels this one."""
+        out = Pending(compute=lambda: fn(self.result()))
+        out._upstream = self
+        return out
 
     def result(self) -> list:
         from concurrent.futures.process import BrokenProcessPool
@@ -126,6 +133,8 @@ class Pending:
         """Drop the items no worker has started (when the caller failed and will not wait)."""
         for f in self._futures:
             f.cancel()
+        if self._upstream is not None:
+            self._upstream.cancel()
         self._compute = None
         self._results = []
 

@@ -285,17 +285,18 @@ def test_a_rebuild_is_the_build(built, stage_cache, workers):
         assert np.array_equal(cl.ips, cold.centrelines[name].ips) and cl.clr == cold.centrelines[name].clr, name
 
 
-def test_bars_are_kept_when_their_tubes_are(built, stage_cache, workers):
-    """A rebuild after a change that leaves the tubes as they were (the panels' fitting gap)
-    keeps the bars cut for them: the same parts, not cut again; the panels are made anew."""
+def test_bars_and_panels_are_kept_when_their_tubes_are(built, stage_cache, workers):
+    """A rebuild after a change that leaves the tubes as they were (the sheets' margin) keeps
+    the bars cut for them and the solids of the panels laid out as before: the same objects,
+    not cut or made again."""
     import dataclasses
 
     from fabkernel.designs import run
 
     build, _, _ = built
     project = build.project
-    gap = project.section("panels")
-    changed = project.replace(panels=dataclasses.replace(gap, fitting_gap_mm=gap.fitting_gap_mm + 1.0))
+    sheets = project.section("sheets")
+    changed = project.replace(sheets=dataclasses.replace(sheets, margin_mm=sheets.margin_mm + 1.0))
     warm = run(changed, cache=stage_cache, workers=workers)
     families = ("grid_bar", "vertical_bar")
     before = {p.id: p for f in families for p in build.model.family(f)}
@@ -303,7 +304,43 @@ def test_bars_are_kept_when_their_tubes_are(built, stage_cache, workers):
     assert before and after.keys() == before.keys()
     assert all(after[k] is before[k] for k in before)  # kept, not cut again
     panels_before = {p.id: p for p in build.model.family("panel")}
-    assert any(p.id not in panels_before or p is not panels_before[p.id] for p in warm.model.family("panel"))
+    same = 0
+    for p in warm.model.family("panel"):
+        q = panels_before.get(p.id)
+        a, b = p.fabrication["panel"], q.fabrication["panel"] if q is not None else None
+        if b is not None and np.array_equal(a.outline, b.outline) and np.array_equal(a.holes, b.holes):
+            assert p.shape is q.shape, p.id  # the same flat pattern on the same strip: its solid kept
+            same += 1
+    assert same >= 0.8 * len(panels_before), (same, len(panels_before))
+
+
+def test_a_panel_solid_is_made_again_when_its_pattern_changes():
+    """The key a panel's solid is kept under changes with its outline, its holes, its sheet and
+    its strip, and with nothing else a rebuild may keep."""
+    import dataclasses
+
+    from fabkernel.designs.panels import solid_key
+
+    @dataclasses.dataclass(frozen=True)
+    class P:  # the fields of a Panel that its solid is made from
+        id: str = "panel-LHEE-RHEE-1"
+        rulings: tuple = (3, 40)
+        hole_diameter_mm: float = 11.0
+        tube_radii: tuple = (21.3, 21.3)
+        outline: np.ndarray = dataclasses.field(default_factory=lambda: np.array([[0.0, 0.0], [900.0, 0.0], [900.0, 400.0]]))
+        holes: np.ndarray = dataclasses.field(default_factory=lambda: np.array([[50.0, 20.0]]))
+        cuts: tuple = ()
+
+    p = P()
+    k = solid_key(p, 12.0, "strip-a-b")
+    assert solid_key(P(), 12.0, "strip-a-b") == k
+    moved = p.outline.copy()
+    moved[1, 0] += 0.001
+    for other in (solid_key(dataclasses.replace(p, outline=moved), 12.0, "strip-a-b"),
+                  solid_key(dataclasses.replace(p, holes=p.holes + 1.0), 12.0, "strip-a-b"),
+                  solid_key(dataclasses.replace(p, cuts=(p.outline * 0.1,)), 12.0, "strip-a-b"),
+                  solid_key(p, 10.0, "strip-a-b"), solid_key(p, 12.0, "strip-a-c")):
+        assert other != k
 
 
 def test_bad_project_leaves_nothing(tmp_path):

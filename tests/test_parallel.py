@@ -74,6 +74,19 @@ def test_async_map_returns_at_once_and_collects_later(two):
     assert dropped.result() == []
 
 
+def test_a_map_followed_by_a_step_of_its_own(two):
+    """then(): the step runs on the map's results once they are asked for; cancelling the
+    follower drops the map under it too."""
+    seen = []
+    follow = two.map_async(_scaled, list(range(6)), context={"factor": 3}).then(lambda rs: seen.append(1) or [r[0] for r in rs])
+    assert not seen  # nothing asked yet
+    assert follow.result() == [3 * x for x in range(6)] and seen == [1]
+    under = Workers(1).map_async(_scaled, list(range(3)), context={"factor": 5})
+    over = under.then(lambda rs: rs[:1])
+    over.cancel()
+    assert over.result() == [] and under.result() == []
+
+
 def test_leaving_the_block_stops_the_workers():
     import time
 

@@ -233,7 +233,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
         plan = progress.stage("parts: panels developed between the symmetric tubes", lambda: panel_stage.plan_panels(
             centrelines, grid_m=st.grid_m, spec=project.section("panels"), sheets=project.section("sheets"), cache=cache,
             bars=[(j.bar.id, *bar_ends(j.bar, index), j.section.radius) for j in jobs], footings=footings))
-        pending_panels = workers.map_async(panel_stage.solid_job, plan.jobs())
+        pending_panels = panel_stage.make_solids(plan, workers, cache)
         early = tubes + caps + [surface] + footings
         progress.stage("check: every solid valid (all but the bars)", lambda: check_parts_valid(early))
         made = cache.keep(bkey, progress.stage("parts: bars, saddle-cut and drilled (waiting for the workers)", pending.result, cached=kept_bars is not None))

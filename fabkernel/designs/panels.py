@@ -3,12 +3,14 @@
 sheets they are nested on for the laser cutter.
 
 Each pair's strip is developed once (cached by the two centrelines); the solids are made on the
-workers.
+workers, and a panel whose strip, outline, holes and sheet are those of one made before keeps
+its solid.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from dataclasses import dataclass
 
@@ -23,7 +25,7 @@ from ..parts.sheet import SheetRules
 from ..parts.panel import PanelRules, panel_findings, panel_solid, panels_between, sheet_material, tube_clearance
 from .stages import BuildCache
 
-__all__ = ["PanelsSpec", "PanelPlan", "plan_panels", "panel_parts", "solid_job", "validate", "PAIRS"]
+__all__ = ["PanelsSpec", "PanelPlan", "plan_panels", "panel_parts", "solid_job", "solid_key", "make_solids", "validate", "PAIRS"]
 
 #: the symmetric limbs the thesis joins with surfaces: heels, knees, pelvis, shoulders and two
 #: points on the forehead (thesis 4.2.2)
@@ -58,9 +60,38 @@ class PanelPlan:
     findings: list[Finding]
     thickness_mm: float
     material: object
+    #: per panel, the digest of everything its solid is made from (:func:`solid_key`)
+    keys: list = dataclasses.field(default_factory=list)
 
     def jobs(self) -> list:
         return [(p, self.thickness_mm) for p in self.panels]
+
+
+def solid_key(panel, thickness: float, strip_key: str) -> str:
+    """The digest of what a panel's solid is made from: its strip (by its two centrelines), the
+    triangles it lies on, its outline, cut-outs and holes, its tubes' radii and the sheet's
+    thickness. Two panels with the same key have the same solid."""
+    h = hashlib.sha256()
+    h.update(repr((strip_key, panel.id, tuple(panel.rulings), float(panel.hole_diameter_mm), tuple(panel.tube_radii),
+                   float(thickness), len(panel.cuts))).encode())
+    for a in (panel.outline, panel.holes, *panel.cuts):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return "panel-solid-" + h.hexdigest()
+
+
+def make_solids(plan: PanelPlan, workers, cache: BuildCache):
+    """The panels' solids on the workers (a Pending of one solid, or the reason OCC could not
+    make it, per panel): those made before from the same inputs (:func:`solid_key`) are taken
+    from the cache, not made again."""
+    jobs = plan.jobs()
+    todo = [i for i, k in enumerate(plan.keys) if cache.find(k) is None]
+
+    def collect(made):
+        for i, solid in zip(todo, made):
+            cache.keep(plan.keys[i], solid)
+        return [cache.find(k) for k in plan.keys]
+
+    return workers.map_async(solid_job, [jobs[i] for i in todo]).then(collect)
 
 
 def _strip_key(a, b) -> str:
@@ -158,7 +189,7 @@ def plan_panels(centrelines, *, grid_m: int, spec: PanelsSpec, sheets: SheetRule
     rules = PanelRules(**{f.name: getattr(spec, f.name) for f in dataclasses.fields(PanelRules)})
     usable = sheets.usable[::-1]  # (width, length) inside the margin
     joints_at = np.arange(2, grid_m, 2) / grid_m  # every second line of the grids
-    made, notes = [], []
+    made, notes, keys = [], [], []
     laid: list = []  # the sheets of the pairs before: a later pair's sheet is cut clear of them
     for a, b in PAIRS:
         if a not in centrelines or b not in centrelines:
@@ -171,11 +202,12 @@ def plan_panels(centrelines, *, grid_m: int, spec: PanelsSpec, sheets: SheetRule
                                        sheet_size=usable, min_cold_bend_mm=material.min_cold_bend_mm, others=others,
                                        thickness_mm=material.thickness_mm)
         made.extend(panels)
+        keys.extend(solid_key(p, material.thickness_mm, _strip_key(ca, cb)) for p in panels)
         notes.extend(found)
         laid.extend((p.id, _sheet_points(p), material.thickness_mm / 2.0) for p in panels)  # two sheets: both halves
         for p in panels:
             notes.extend(panel_findings(p, material))
-    return PanelPlan(made, notes, material.thickness_mm, material)
+    return PanelPlan(made, notes, material.thickness_mm, material, keys)
 
 
 def panel_parts(plan: PanelPlan, solids, piece_id) -> tuple[list[Part], list[Joint]]:
