@@ -8,8 +8,9 @@ each shared recording its WINDOWS hardest 2.5 s windows (most turning of the 14 
 markers per second, starts at least 1 s apart), every design marker at tol 1, 5 and 25 mm
 with r_min 127.2 mm, against make_spline_approx at the same tol. It reports per tol the time
 ratio (OCC / fit), the poles ratio (fit / OCC), the fits that keep r_min (by OCC's own
-curvature, not the fit's report) and the worst time of the nearest curve keeping r_min,
-per 1000 points.
+curvature, not the fit's report) and the worst time of a fit per 1000 points; then the time
+of the nearest curve keeping r_min alone, per 1000 points, on every window curve and on the
+longest elbow or knee of each whole recording.
 
 
 Compares, on every marker of both recordings (cleaned and decimated as in the thesis):
@@ -269,7 +270,7 @@ def windows_main(decimate: int) -> int:
     paths = shared_recordings()
     if paths is None:
         return 1
-    rows = []
+    rows, nearest = [], []
     for path in paths:
         f = path.name
         for a, pts in hardest_windows(path, decimate):
@@ -292,6 +293,7 @@ def windows_main(decimate: int) -> int:
                     rows.append({"file": f, "start": a, "label": label, "n": len(P), "tol": tol, "occ_t": occ_t,
                                  "occ_poles": edge_curve(e).NbPoles(), "fit_t": fit_t, "fit_poles": poles,
                                  "rmin_ok": ok})
+                nearest.append((_nearest_seconds(P, label), len(P), f"{f} {a:.2f} s {label}"))
     print()
     print(f"{len(rows) // len(WINDOW_TOLS)} curves ({WINDOWS} windows of {WINDOW_S} s per recording, decimate "
           f"{decimate}), r_min {R_MIN:.1f} mm")
@@ -310,7 +312,35 @@ def windows_main(decimate: int) -> int:
         print(f"{tol:5g} | {occ_t:7.1f} {fit_t:7.1f} {occ_t / fit_t:5.2f}x | {op:9d} {fp:9d} {fp / op:5.2f} {more:5d} "
               f"{over:5d} | {ok:3d}/{len(g):<3d} | {worst:24.2f}")
     print("targets: speed >= 5x, poles ratio <= 1 with none above OCC's or the points', every r_min kept")
+    per = sorted((t / n * 1000.0, t, n, name) for t, n, name in nearest)
+    print(f"the nearest curve keeping r_min alone (the same for every tol), per 1000 points: median {per[len(per) // 2][0]:.2f} s, "
+          f"worst {per[-1][0]:.2f} s ({per[-1][3]}, {per[-1][2]} points in {per[-1][1]:.2f} s)")
+    for path in paths:  # a whole recording's longest design curve, as the thesis decimates it
+        pts = thesis_points(path)
+        label = max((l for l in pts if l in WHOLE_MARKERS), key=lambda l: len(pts[l]))
+        t = _nearest_seconds(pts[label], label)
+        print(f"  {path.name} {label}, the whole recording: {len(pts[label])} points in {t:.2f} s")
+    print("target: under 1 s for 1000 points")
     return 0
+
+
+#: The markers whose whole-recording curve --windows also times (the longest of them).
+WHOLE_MARKERS = ("LELB", "RELB", "LKNE", "RKNE")
+
+
+def _nearest_seconds(P: np.ndarray, label: str) -> float:
+    """Seconds of the fit's stages 1-3 on P: the tol fit, then the nearest curve keeping R_MIN."""
+    from fabkernel.curves import _rmin
+    from fabkernel.curves.fit import _nearest, _Problem, _Spline
+    from fabkernel.curves.fit.lsq import _fit_tol
+
+    t = time.perf_counter()
+    pb = _Problem(np.asarray(P, float), 3, False, 1.0)
+    sp = _Spline(pb.initial_breaks(), 3, False)
+    sp, _, _ = _fit_tol(pb, sp, pb.u.copy(), np.zeros(len(sp.breaks) - 1))
+    if _rmin.violations(sp, R_MIN).any():
+        _nearest(pb, R_MIN, label)
+    return time.perf_counter() - t
 
 
 def _table(rows):

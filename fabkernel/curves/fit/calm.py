@@ -155,13 +155,11 @@ def _calm_ladder(pb: _Problem, near: _Spline, u_n: np.ndarray, r_min: float) -> 
     dev_n = np.minimum(d_f, dev_n)
     tol_band = np.maximum(pb.tol, dev_n + FIT_FORCED_SLACK * pb.tol)
     best, u_best, taken = near, u_n, _ladder_measures(pb, near)
-    t0 = cone.tangents(near)
-    weight = np.full(len(pb.X), FIT_CALM_PULL)
-    bending = _calm_bending(pb, r_min)
+    program = cone.Cone(pb.X, near, u_n, r_min, cone.tangents(near), np.full(len(pb.X), FIT_CALM_PULL),
+                        _calm_bending(pb, r_min), banded=True)
     for tau in FIT_CALM_LADDER_MM:
         # held a little inside, for the solver's own tolerance
-        band = np.maximum(tau, dev_n + FIT_FORCED_SLACK * tau) * (1.0 - FIT_CALM_INSIDE)
-        sp = cone.solve(pb.X, near, u_n, r_min, t0, weight, bending, band=band)
+        sp = program.solve(np.maximum(tau, dev_n + FIT_FORCED_SLACK * tau) * (1.0 - FIT_CALM_INSIDE))
         if sp is None or _rmin.violations(sp, r_min).any():
             break
         dev, u = _deviations(pb, sp, u_n)

@@ -60,58 +60,78 @@ def tangents(sp: _Spline, on: _Spline | None = None, per_span: int = FIT_CONE_SA
     return d / np.where(n > 0, n, 1.0)
 
 
-def solve(X: np.ndarray, sp: _Spline, u: np.ndarray, r_min: float, t0: np.ndarray, weight: np.ndarray,
-          bending: float, band: np.ndarray | None = None,
-          per_span: int = FIT_CONE_SAMPLES) -> _Spline | None:
-    """Poles on ``sp``'s knots minimising sum weight_i |c(u_i) - X_i|^2 + bending * int |c''|^2,
-    with the radius conditions at the samples (tangents ``t0`` from :func:`tangents`) and, if
-    ``band`` is given, |c(u_i) - X_i| <= band_i. None if the solver finds no solution (the
-    conditions cannot all be met with these knots, parameters and tangents)."""
-    import clarabel
+class Cone:
+    """One cone program on ``sp``'s knots: minimise sum weight_i |c(u_i) - X_i|^2 + bending *
+    int |c''|^2 under the radius conditions at the samples (tangents ``t0`` from
+    :func:`tangents`) and, with ``banded``, |c(u_i) - X_i| <= band_i for the bands given to
+    :meth:`solve`. Made once and solved for as many bands as asked (the ladder's rungs)."""
 
-    m, N = sp.n_poles, len(X)
-    uc = _samples(sp, per_span)
-    nc = len(uc)
-    A = sp.design(u)
-    D1, D2 = sp.design_deriv(uc, 1), sp.design_deriv(uc, 2)
-    uq, wq = _span_gauss(sp.breaks, max(sp.k - 1, 1))
-    F = sps.diags(np.sqrt(bending * wq)) @ sp.design_d2(uq)
-    # objective 1/2 x^T H x + g^T x, the same scalar matrix on every coordinate
-    H = _kron3(2.0 * (A.T @ sps.diags(weight) @ A + F.T @ F))
-    g = -2.0 * (A.T @ (weight[:, None] * X)).ravel()
-    # conic rows, s = b - G x in the cone: speed t0 . c' - v >= 0 ...
-    v = FIT_CONE_SPEED
-    T = sps.csr_matrix((t0.ravel(), (np.repeat(np.arange(nc), 3), np.arange(3 * nc))), shape=(nc, 3 * nc))
-    G = [-(T @ _kron3(D1))]
-    h = [np.full(nc, -v)]
-    cones = [clarabel.NonnegativeConeT(nc)]
-    # ... |c''| <= v^2 / r: (v^2 / r, -c'') in a cone of dimension 4 per sample ...
-    lift = sps.csr_matrix((np.ones(3 * nc), ((np.arange(nc)[:, None] * 4 + 1 + np.arange(3)).ravel(),
-                                             np.arange(3 * nc))), shape=(4 * nc, 3 * nc))
-    G.append(lift @ _kron3(D2))
-    hc = np.zeros(4 * nc)
-    hc[::4] = v * v / (FIT_CONE_RADIUS_MARGIN * r_min)
-    h.append(hc)
-    cones += [clarabel.SecondOrderConeT(4)] * nc
-    # ... and |c(u_i) - X_i| <= band_i: (band_i, X_i - c(u_i))
-    if band is not None:
-        liftp = sps.csr_matrix((np.ones(3 * N), ((np.arange(N)[:, None] * 4 + 1 + np.arange(3)).ravel(),
-                                                 np.arange(3 * N))), shape=(4 * N, 3 * N))
-        G.append(liftp @ _kron3(A))
-        hb = np.zeros((N, 4))
-        hb[:, 0] = band
-        hb[:, 1:] = X
-        h.append(hb.ravel())
-        cones += [clarabel.SecondOrderConeT(4)] * N
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = FIT_CONE_GAP
-    solver = clarabel.DefaultSolver(sps.triu(H, format="csc"), g, sps.vstack(G, format="csc"), np.concatenate(h),
-                                    cones, settings)
-    sol = solver.solve()
-    if str(sol.status) not in ("Solved", "AlmostSolved"):
-        return None
-    Q = np.asarray(sol.x).reshape(m, 3)
-    if not np.isfinite(Q).all():
-        return None
-    return sp.with_poles(Q)
+    def __init__(self, X: np.ndarray, sp: _Spline, u: np.ndarray, r_min: float, t0: np.ndarray, weight: np.ndarray,
+                 bending: float, banded: bool = False, per_span: int = FIT_CONE_SAMPLES):
+        import clarabel
+
+        self.sp, self.X = sp, X
+        N = len(X)
+        uc = _samples(sp, per_span)
+        nc = len(uc)
+        A = sp.design(u)
+        D1, D2 = sp.design_deriv(uc, 1), sp.design_deriv(uc, 2)
+        uq, wq = _span_gauss(sp.breaks, max(sp.k - 1, 1))
+        F = sps.diags(np.sqrt(bending * wq)) @ sp.design_d2(uq)
+        # objective 1/2 x^T H x + g^T x, the same scalar matrix on every coordinate
+        self.H = sps.triu(_kron3(2.0 * (A.T @ sps.diags(weight) @ A + F.T @ F)), format="csc")
+        self.g = -2.0 * (A.T @ (weight[:, None] * X)).ravel()
+        # conic rows, s = b - G x in the cone: speed t0 . c' - v >= 0 ...
+        v = FIT_CONE_SPEED
+        T = sps.csr_matrix((t0.ravel(), (np.repeat(np.arange(nc), 3), np.arange(3 * nc))), shape=(nc, 3 * nc))
+        G = [-(T @ _kron3(D1))]
+        h = [np.full(nc, -v)]
+        cones = [clarabel.NonnegativeConeT(nc)]
+        # ... |c''| <= v^2 / r: (v^2 / r, -c'') in a cone of dimension 4 per sample ...
+        G.append(_lift(nc) @ _kron3(D2))
+        hc = np.zeros(4 * nc)
+        hc[::4] = v * v / (FIT_CONE_RADIUS_MARGIN * r_min)
+        h.append(hc)
+        cones += [clarabel.SecondOrderConeT(4)] * nc
+        # ... and |c(u_i) - X_i| <= band_i: (band_i, X_i - c(u_i)), the bands filled in by solve
+        if banded:
+            G.append(_lift(N) @ _kron3(A))
+            hb = np.zeros((N, 4))
+            hb[:, 1:] = X
+            h.append(hb.ravel())
+            cones += [clarabel.SecondOrderConeT(4)] * N
+        self.G, self.h, self.cones, self.banded = sps.vstack(G, format="csc"), np.concatenate(h), cones, banded
+        self._band_rows = len(self.h) - 4 * N + 4 * np.arange(N) if banded else None
+
+    def solve(self, band: np.ndarray | None = None) -> _Spline | None:
+        """The optimal curve (within ``band``, mm per point, if the program is banded), or None
+        if the solver finds none (the conditions cannot all be met with these knots,
+        parameters and tangents)."""
+        import clarabel
+
+        h = self.h
+        if self.banded:
+            h = h.copy()
+            h[self._band_rows] = band
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.tol_gap_abs = settings.tol_gap_rel = FIT_CONE_GAP
+        sol = clarabel.DefaultSolver(self.H, self.g, self.G, h, self.cones, settings).solve()
+        if str(sol.status) not in ("Solved", "AlmostSolved"):
+            return None
+        Q = np.asarray(sol.x).reshape(-1, 3)
+        if not np.isfinite(Q).all():
+            return None
+        return self.sp.with_poles(Q)
+
+
+def _lift(n: int) -> sps.csr_matrix:
+    """Rows 4 i + 1 .. 4 i + 3 of a cone of dimension 4 per item from 3 rows per item."""
+    return sps.csr_matrix((np.ones(3 * n), ((np.arange(n)[:, None] * 4 + 1 + np.arange(3)).ravel(), np.arange(3 * n))),
+                          shape=(4 * n, 3 * n))
+
+
+def solve(X: np.ndarray, sp: _Spline, u: np.ndarray, r_min: float, t0: np.ndarray, weight: np.ndarray,
+          bending: float) -> _Spline | None:
+    """:class:`Cone` without bands, made and solved once."""
+    return Cone(X, sp, u, r_min, t0, weight, bending).solve()
