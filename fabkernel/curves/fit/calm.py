@@ -38,7 +38,16 @@ FIT_NEAREST_TOL_MM = 1.0
 #: least-squares cubic needs to follow the walker's curvature; the cone program holds the
 #: radius itself and needs no such margin.) On the windows of bench_curves_fit a half kept
 #: every test of the fit and halved the poles; a whole one lost tol 2 beside a rounded corner.
+#: Where the walker turns at its full rate for long, no cubic on these knots keeps the
+#: tangents the cone program is given (at r_min 350 on most of bench_curves_tol's HDM arm
+#: curves): there the rounded curve's own knots are taken.
 FIT_NEAREST_SPAN = 0.5
+#: The cone program asks |c''| <= v^2 / (m r_min) (v FIT_CONE_SPEED, m FIT_CONE_RADIUS_MARGIN:
+#: a radius of at least 1.14 r_min where the speed is v), tighter than the walker's own turns
+#: at its first margin (1.05 r_min); where the walker turns at that rate for long no curve
+#: near its tangents meets the condition. Then the walk is made again at this margin, whose
+#: curve meets it.
+FIT_NEAREST_WIDE_WALK = 1.2
 #: What tol decides where r_min shapes the curve is how calm it may be, and the calm curves
 #: are made on this ladder of tolerances (mm, steps of sqrt 2), each from the one before,
 #: whatever tol was asked: a tol takes the calmest rung that keeps within its bands. Every
@@ -66,15 +75,21 @@ def _nearest(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.ndarray
     then again from each result's, while that lowers the Huber sum (FIT_NEAREST_GAIN).
 
     The cone program only needs the rounded curve's parameters and tangents, not its radius:
-    the walker's first path is taken as it is. Only if no round passes the certificate does
-    the rounding walk again with wider radii until its own curve keeps r_min, the answer then
-    if the rounds still fail."""
-    sp, u = _fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM, strict=False)
-    sp, u, kept = _nearest_rounds(pb, sp, u, r_min, _nearest_knots(sp, r_min))
-    if kept is None:
-        sp, u = _fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM)
-        sp, u, _ = _nearest_rounds(pb, sp, u, r_min, _nearest_knots(sp, r_min))
-    return sp, u
+    the walker's first path is taken as it is. If no round comes nearer from it, the walk is
+    made again at FIT_NEAREST_WIDE_WALK and the nearer of the two kept; if neither keeps
+    r_min, the rounding walks again with wider radii until its own curve keeps r_min, the
+    answer then if the rounds still fail."""
+    best = _nearest_rounds(pb, *_fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM, strict=False), r_min)
+    if not best[2]:
+        # no round came nearer: the walker turned at its full rate for long, faster than the
+        # cone's sufficient condition on |c''| allows; walk wide enough that its curve meets it
+        wide = _nearest_rounds(pb, *_fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM, strict=False,
+                                                 margin=FIT_NEAREST_WIDE_WALK), r_min)
+        if wide[2] is not None and wide[3] < best[3]:
+            best = wide
+    if best[2] is None:
+        best = _nearest_rounds(pb, *_fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM), r_min)
+    return best[0], best[1]
 
 
 def _nearest_knots(rounded: _Spline, r_min: float) -> _Spline:
@@ -85,31 +100,42 @@ def _nearest_knots(rounded: _Spline, r_min: float) -> _Spline:
     return _Spline(np.linspace(a, b, n + 1), rounded.k, rounded.periodic)
 
 
-def _nearest_rounds(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float, knots: _Spline):
-    """The rounds of _nearest from ``sp``, each on the knots of ``knots``: (curve, parameters,
-    rounds kept), rounds kept None if ``sp`` breaks r_min and no round mended it."""
+def _nearest_rounds(pb: _Problem, sp: _Spline, u: np.ndarray, r_min: float):
+    """The rounds of _nearest from the rounded curve ``sp``: (curve, parameters, rounds kept,
+    Huber sum), rounds kept None if ``sp`` breaks r_min and no round mended it."""
+    knots = _nearest_knots(sp, r_min)
     dev, u = _deviations(pb, sp, u)
     kept = 0 if not _rmin.violations(sp, r_min).any() else None
     cost = _huber_sum(dev, r_min) if kept is not None else np.inf
     hub = FIT_NEAREST_HUBER * r_min
     fair = (FIT_NEAREST_FAIR * hub) ** 2 * r_min
+    # the first round on the even knots, or where no curve on them follows the rounded curve's
+    # tangents closely enough or comes nearer, on the rounded curve's own; the rounds after on
+    # the knots taken
+    spaced = (knots, sp)
     for _ in range(FIT_NEAREST_ROUNDS):
         # Huber by reweighting: a point beyond hub counts as hub * d, not d^2
         weight = np.where(dev > hub, hub / np.maximum(dev, 1e-12), 1.0)
-        new = cone.solve(pb.X, knots, u, r_min, cone.tangents(sp, knots), weight, fair)
-        if new is None or _rmin.violations(new, r_min).any():
+        found = None
+        for on in spaced:
+            new = cone.solve(pb.X, on, u, r_min, cone.tangents(sp, on), weight, fair)
+            if new is None or _rmin.violations(new, r_min).any():
+                continue
+            # the curve moved farther than a projection step follows a point's foot
+            dev2, u2 = _deviations(pb, new, _reseat(pb, new, u, r_min))
+            cost2 = _huber_sum(dev2, r_min)
+            if cost2 < cost:
+                found = new, u2, dev2, cost2
+                break
+        if found is None:
             break
-        # the curve moved farther than a projection step follows a point's foot
-        dev2, u2 = _deviations(pb, new, _reseat(pb, new, u, r_min))
-        cost2 = _huber_sum(dev2, r_min)
-        if cost2 >= cost:
-            break
-        gain = 1.0 - cost2 / cost
-        sp, u, dev, cost = new, u2, dev2, cost2
+        gain = 1.0 - found[3] / cost
+        sp, u, dev, cost = found
+        spaced = (sp,)
         kept = (kept or 0) + 1
         if gain < FIT_NEAREST_GAIN:
             break
-    return sp, u, kept
+    return sp, u, kept, cost
 
 
 def _huber_sum(dev: np.ndarray, r_min: float) -> float:
