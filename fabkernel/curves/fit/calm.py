@@ -8,7 +8,7 @@ from fabkernel.curves import _rmin
 from fabkernel.curves._bspline import _Spline
 from .lsq import _Problem, _deviations, _newton_foot, _span_gauss
 from . import cone
-from .rounding import FIT_BEAM_FACTOR, _fit_rounded, _reseat
+from .rounding import FIT_BEAM_FACTOR, FIT_ROUND_MARGINS, _fit_rounded, _reseat
 
 #: The calm curves' bending energy has a smoothing length of this share of r_min: features
 #: shorter than a bend radius are what a calmer curve leaves out.
@@ -49,7 +49,7 @@ FIT_NEAREST_SPAN = 0.5
 #: curve meets it.
 FIT_NEAREST_WIDE_WALK = 1.2
 #: What tol decides where r_min shapes the curve is how calm it may be, and the calm curves
-#: are made on this ladder of tolerances (mm, steps of sqrt 2), each from the one before,
+#: are made on this ladder of tolerances (mm, doubling), each from the nearest curve,
 #: whatever tol was asked: a tol takes the calmest rung that keeps within its bands. Every
 #: tol then chooses from the same curves, and a smaller tol can never take a calmer or a
 #: farther one (_calm_ladder). Above the top rung tol makes no calmer curve.
@@ -79,11 +79,12 @@ def _nearest(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.ndarray
     made again at FIT_NEAREST_WIDE_WALK and the nearer of the two kept; if neither keeps
     r_min, the rounding walks again with wider radii until its own curve keeps r_min, the
     answer then if the rounds still fail."""
-    best = _nearest_rounds(pb, *_fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM, strict=False), r_min)
+    best = _nearest_rounds(pb, *_fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM,
+                                                 margin=FIT_ROUND_MARGINS[0]), r_min)
     if not best[2]:
         # no round came nearer: the walker turned at its full rate for long, faster than the
         # cone's sufficient condition on |c''| allows; walk wide enough that its curve meets it
-        wide = _nearest_rounds(pb, *_fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM, strict=False,
+        wide = _nearest_rounds(pb, *_fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM,
                                                  margin=FIT_NEAREST_WIDE_WALK), r_min)
         if wide[2] is not None and wide[3] < best[3]:
             best = wide

@@ -70,7 +70,7 @@ class Cone:
                  bending: float, banded: bool = False, per_span: int = FIT_CONE_SAMPLES):
         import clarabel
 
-        self.sp, self.X = sp, X
+        self.sp = sp
         N = len(X)
         uc = _samples(sp, per_span)
         nc = len(uc)
@@ -100,7 +100,7 @@ class Cone:
             hb[:, 1:] = X
             h.append(hb.ravel())
             cones += [clarabel.SecondOrderConeT(4)] * N
-        self.G, self.h, self.cones, self.banded = sps.vstack(G, format="csc"), np.concatenate(h), cones, banded
+        self.G, self.h, self.cones = sps.vstack(G, format="csc"), np.concatenate(h), cones
         self._band_rows = len(self.h) - 4 * N + 4 * np.arange(N) if banded else None
 
     def solve(self, band: np.ndarray | None = None) -> _Spline | None:
@@ -110,7 +110,7 @@ class Cone:
         import clarabel
 
         h = self.h
-        if self.banded:
+        if self._band_rows is not None:
             h = h.copy()
             h[self._band_rows] = band
         settings = clarabel.DefaultSettings()

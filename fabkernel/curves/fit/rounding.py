@@ -48,14 +48,14 @@ FIT_RMIN_MARGIN = 1.01
 
 
 def _fit_rounded(pb: _Problem, r_min: float, name: str, tol: float | None = None,
-                 strict: bool = True, margin: float | None = None) -> tuple[_Spline, np.ndarray]:
+                 margin: float | None = None) -> tuple[_Spline, np.ndarray]:
     """Fit the rounded path (within FIT_ROUND_KEEP of ``tol``, pb.tol if not given); walk again
     with a wider radius while the spline's own overshoot still breaks r_min, and smooth
-    locally only as the last resort. Not ``strict``: one walk's curve, whatever its radius,
-    walked at ``margin`` (the first of FIT_ROUND_MARGINS if not given)."""
-    first = FIT_ROUND_MARGINS[0] if margin is None else margin
-    for margin in FIT_ROUND_MARGINS if strict else (first,):
-        pt, idx, e = _rounded_problem(pb, r_min, margin, pb.tol if tol is None else tol)
+    locally only as the last resort. With ``margin``: the curve of one walk at that margin,
+    whatever its radius."""
+    strict = margin is None
+    for walk in FIT_ROUND_MARGINS if strict else (margin,):
+        pt, idx, e = _rounded_problem(pb, r_min, walk, pb.tol if tol is None else tol)
         far = e > FIT_ROUND_LOST * r_min
         if far.any() or len(pt.X) < pt.k + 1:
             i = int(np.flatnonzero(far)[0]) if far.any() else 0
