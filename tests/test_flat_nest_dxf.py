@@ -149,3 +149,70 @@ def test_contours_round_trip_a_reflection_and_a_turn():
     assert c.transformed(turn).area == pytest.approx(c.area, rel=1e-12)
     mirror = np.diag([-1.0, 1.0, 1.0])
     assert c.transformed(mirror).area == pytest.approx(-c.area, rel=1e-12)
+
+
+def _polygon_part(pid: str, ring) -> FlatPart:
+    ring = np.asarray(ring, float)
+    outline = fit_contour(ring)
+    c = ring.mean(axis=0)
+    return FlatPart(pid, pid, "hdpe_recycled_12", 12.0, outline, (), (), pid, (float(c[0]), float(c[1])), 20.0)
+
+
+def test_a_profile_holds_the_outline_in_every_column():
+    """The drop nester's profile of a triangle, at each turn: in every column the outline's
+    lowest and highest points there (computed here from the triangle's edges) lie within the
+    profile's, and no more than the column's rise and the widening outside them."""
+    from fabkernel.drawings.drop import COLUMN_MM, WIDEN_MM, profiles
+
+    w, h = 1200.0, 400.0
+    part = _polygon_part("t", [(0, 0), (w, 0), (0, h)])
+    shapes = profiles(part, SheetRules())
+    assert sorted(p.angle_deg for p in shapes) == [0.0, 90.0, 180.0, 270.0]
+    upright = next(p for p in shapes if p.angle_deg == 0.0)
+    assert upright.x0 == pytest.approx(-WIDEN_MM, abs=1e-6)
+    for j in range(upright.columns):
+        a = max(0.0, upright.x0 + j * COLUMN_MM)
+        b = min(w, upright.x0 + (j + 1) * COLUMN_MM)
+        if b <= a:
+            continue
+        top = h * (1 - a / w)  # the hypotenuse falls to the right: its highest point is at a
+        assert upright.lo[j] <= 0.0 and upright.lo[j] >= -WIDEN_MM - 1e-6
+        assert upright.up[j] >= top - 1e-6 and upright.up[j] <= top + 1e-6 + WIDEN_MM * 1.2
+    flipped = next(p for p in shapes if p.angle_deg == 180.0)
+    assert flipped.height == pytest.approx(h + 2 * WIDEN_MM, abs=1e-3)
+    assert flipped.columns == math.ceil((w + 2 * WIDEN_MM) / COLUMN_MM - 1e-9)
+    tall = _polygon_part("tall", [(0, 0), (2000, 0), (2000, 100), (0, 100)])
+    assert sorted(p.angle_deg for p in profiles(tall, SheetRules())) == [0.0, 180.0]  # 2000 mm across no sheet
+
+
+def test_two_wedges_that_fill_a_sheet_together_share_it():
+    """Two right triangles 2900 x 1400 mm: their boxes cannot share a 1.5 x 3 m sheet, the
+    triangles can, one turned half a turn against the other's long edge. The drop nester puts
+    both on one sheet (rectpack on the boxes needs two), shapely measures the spacing between
+    them, and the independent check passes."""
+    from shapely.geometry import Polygon
+
+    a = _polygon_part("a", [(0, 0), (2900, 0), (0, 1400)])
+    b = _polygon_part("b", [(0, 0), (2900, 0), (0, 1400)])
+    rules = SheetRules(search_iterations=2)
+    layout = nest([a, b], rules)
+    assert layout.sheet_count == 1 and rectpack_layout([a, b], rules).sheet_count == 2
+    assert verify(layout) == []
+    ga, gb = (Polygon(p.outline.sampled(0.01)) for p in layout.sheets()[0])
+    assert ga.distance(gb) >= 5.0 - 1e-6
+    assert layout.utilisation == pytest.approx(2 * 0.5 * 2900 * 1400 / (1500 * 3000), rel=1e-3)
+
+
+def test_the_drop_nester_gives_the_same_sheets_from_the_same_seed():
+    """Ten strips of differing slant: the same rules give the same placements twice, and the
+    layout from another seed places every part and passes the check too."""
+    from fabkernel.drawings.nest import drop_layout
+
+    parts = [_polygon_part(f"s{k}", [(0, 0), (1400 + 90 * k, 0), (1400 + 90 * k, 150 + 20 * k), (200, 250 + 10 * k)])
+             for k in range(10)]
+    rules = SheetRules(search_iterations=6)
+    first, again = drop_layout(parts, rules), drop_layout(parts, rules)
+    assert first.placements == again.placements and verify(first) == []
+    other = drop_layout(parts, SheetRules(search_iterations=6, seed=7))
+    assert verify(other) == [] and sorted(p.part_id for p in other.placements) == sorted(p.id for p in parts)
+    assert first.sheet_count <= rectpack_layout(parts, rules).sheet_count

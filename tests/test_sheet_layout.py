@@ -1,5 +1,6 @@
-"""The example's sheet layout: the nester's seeds searched on the workers choose the layout the
-seeds give in turn, and a rebuild whose flat parts came out the same keeps its layout."""
+"""The example's sheet layout: fewer sheets than a packing of the parts' boxes, the nester's
+seeds searched on the workers choose the layout the seeds give in turn, and a rebuild whose
+flat parts came out the same keeps its layout."""
 
 from __future__ import annotations
 
@@ -19,10 +20,30 @@ def _placements(layout):
                   for p in layout.placements)
 
 
+def test_the_example_is_cut_from_fewer_sheets_than_its_boxes_would_need(example_built):
+    """The sheets the example's build wrote (DXF files read back with ezdxf, the parts' outlines
+    measured with shapely) are fewer than rectpack needs for the parts' boxes, and hold every
+    flat part's area."""
+    import ezdxf
+    from ezdxf import path as dxf_path
+    from shapely.geometry import Polygon
+
+    build, out, _ = example_built
+    parts = flat_parts(build.model)
+    boxes = nest_module.rectpack_layout(parts, build.project.section("sheets"))
+    files = sorted((out / "dxf").glob("sheet-*.dxf"))
+    assert 0 < len(files) < boxes.sheet_count
+    area = 0.0
+    for f in files:
+        for e in ezdxf.readfile(f).modelspace().query('LWPOLYLINE[layer=="CUT_OUTER"]'):
+            area += Polygon([(v.x, v.y) for v in dxf_path.make_path(e).flattening(0.05)]).area
+    assert area == pytest.approx(sum(p.outline.area for p in parts), rel=1e-3)
+
+
 def test_seeds_on_the_workers_give_the_layout_of_the_seeds_in_turn(example_built, workers):
-    """The example's panels with a short search (3 iterations, so that no seed need reach the
-    fewest sheets and all three are searched): the same placements with and without workers,
-    and every layout passes the independent shapely check."""
+    """The example's panels with a short search (3 orders a sheet; its parts' area never fills
+    the fewest sheets it would allow, so all three seeds are searched): the same placements
+    with and without workers, and every layout passes the independent shapely check."""
     build, _, _ = example_built
     parts = flat_parts(build.model)
     rules = dataclasses.replace(build.project.section("sheets"), search_iterations=3)

@@ -26,13 +26,13 @@ class SheetRules:
     spacing_mm: float = 5.0
     #: parts may turn on the sheet in steps of this
     rotation_step_deg: float = 90.0
-    #: the nester's search for each sheet, in iterations (twice that when it packs the emptiest
-    #: sheets again): a count, not a time, so the same parts give the same sheets on any machine
+    #: the nester's search for each sheet: how many orders of the remaining parts it lays there
+    #: and compares; a count, not a time, so the same parts give the same sheets on any machine
     search_iterations: int = 30
     #: a cap on the whole nesting; a search stopped by it keeps its best layout so far, which can
     #: then differ between machines (the layout says so)
     time_limit_s: float = 120.0
-    #: the search's random seed (the seeds after it are tried where a re-nest fails)
+    #: the search's first random seed (the whole search is made from it and the seeds after it)
     seed: int = 1
 
     def problems(self) -> list[str]:
