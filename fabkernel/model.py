@@ -177,16 +177,31 @@ class Model:
         raise InputError(f"model {self.name!r} has no part {part_id!r}")
 
 
-def check_parts_valid(parts: Iterable[Part]) -> None:
+def check_parts_valid(parts: Iterable[Part], seen: dict | None = None) -> None:
     """Every part's shape passes BRepCheck_Analyzer, or GeometryError names the first that fails
     (a build checks its parts in groups, as they become ready; :func:`fabkernel.designs.run`
-    checks every solid the design did not, so each is checked once between making and export)."""
+    checks every solid the design did not, so each is checked once between making and export).
+    ``seen`` (a dict the build's cache keeps: :func:`valid_shapes`) holds the shape objects found
+    valid before, which are not checked again: a rebuild checks only the solids it made anew."""
     for p in parts:
-        if p.shape is not None and not shape_is_valid(p.shape):
+        if p.shape is None:
+            continue
+        wrapped = getattr(p.shape, "wrapped", p.shape)
+        if seen is not None and seen.get(id(wrapped)) is wrapped:
+            continue
+        if not shape_is_valid(p.shape):
             raise GeometryError(
                 f"part {p.id} ({p.family}) is not a valid B-rep shape (BRepCheck failed); "
                 "change the parameter that sized it"
             )
+        if seen is not None:
+            seen[id(wrapped)] = wrapped  # held, so that its id names no other shape while it is here
+
+
+def valid_shapes(store: dict) -> dict:
+    """The record of shapes found valid that :func:`check_parts_valid` keeps in a cache's
+    ``store`` (a BuildCache's), made on first use."""
+    return store.setdefault(("valid-shapes",), {})
 
 
 def shape_is_valid(shape) -> bool:

@@ -114,6 +114,35 @@ def test_invalid_shape_names_the_part_and_leaves_old_file(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.step"]
 
 
+def test_a_shape_found_valid_is_not_checked_again_and_an_invalid_one_always_is(monkeypatch):
+    """check_parts_valid with a record of shapes seen: a second check of the same parts runs
+    BRepCheck on none of them, a new shape object is checked, and an invalid shape is never
+    recorded (it fails every time)."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakePolygon
+    from OCP.gp import gp_Pnt
+    from build123d import Box, Face
+
+    from fabkernel import model as model_module
+
+    calls = []
+    real = model_module.shape_is_valid
+    monkeypatch.setattr(model_module, "shape_is_valid", lambda s: calls.append(s) or real(s))
+    parts = [Part(f"b{k}", "frame", "S235", Box(1 + k, 1, 1).solid()) for k in range(3)]
+    seen: dict = {}
+    model_module.check_parts_valid(parts, seen)
+    assert len(calls) == 3 and len(seen) == 3
+    model_module.check_parts_valid(parts, seen)
+    assert len(calls) == 3
+    model_module.check_parts_valid(parts + [Part("new", "frame", "S235", Box(5, 1, 1).solid())], seen)
+    assert len(calls) == 4
+    bow_tie = BRepBuilderAPI_MakePolygon(gp_Pnt(0, 0, 0), gp_Pnt(10, 10, 0), gp_Pnt(10, 0, 0), gp_Pnt(0, 10, 0), True)
+    bad = Part("bowtie", "surface", "PVC", Face(BRepBuilderAPI_MakeFace(bow_tie.Wire(), True).Face()))
+    for _ in range(2):
+        with pytest.raises(GeometryError, match="bowtie"):
+            model_module.check_parts_valid([bad], seen)
+    assert len(calls) == 6 and len(seen) == 4
+
+
 def test_refuses_nothing_to_write_and_non_shapes(tmp_path):
     with pytest.raises(InputError, match="no part with a shape"):
         write_step(Model("ropes", (Part("r1", "rope", "PP"),)), tmp_path / "x.step")

@@ -22,7 +22,7 @@ from typing import Any, Callable, Mapping
 
 from ..errors import InputError
 from ..findings import Finding
-from ..model import FrozenMappings, Model, check_parts_valid
+from ..model import FrozenMappings, Model, check_parts_valid, valid_shapes
 from .spec import CleanSpec, CurvesSpec, MotionSpec, PathSpec, Project
 from .stages import BuildCache, Progress
 
@@ -139,12 +139,13 @@ def run(project: Project, *, cache: BuildCache | None = None, workers=None, prog
     design's checks have added their findings."""
     d = design(project.design)
     progress = progress or Progress(enabled=False)
-    build = d.build(project, cache=cache if cache is not None else BuildCache(), workers=workers, progress=progress)
+    cache = cache if cache is not None else BuildCache()
+    build = d.build(project, cache=cache, workers=workers, progress=progress)
     if not isinstance(build, Build):
         raise InputError(f"design {d.name!r} returned {type(build).__name__}, not a Build")
     rest = [p for p in build.model if p.id not in build.checked]
     if rest:
-        progress.stage("check: every solid valid", lambda: check_parts_valid(rest))
+        progress.stage("check: every solid valid", lambda: check_parts_valid(rest, valid_shapes(cache.store)))
     findings = list(build.findings)
     for check in d.checks:
         findings += progress.stage(f"check: {check.__name__.replace('_', ' ')}", lambda: check(build))

@@ -27,7 +27,7 @@ from ..errors import InputError
 from ..findings import Finding
 from ..forms import Rail, grid_stations, ladder_grid, support_stations, supports
 from ..checks import ground_clearance, load_path, stock_lengths, tube_overlaps
-from ..model import Model, Part, check_parts_valid, joined
+from ..model import Model, Part, check_parts_valid, joined, valid_shapes
 from ..parallel import Pending, Workers
 from ..parts.footing_layout import ground_groups, place_footings
 from ..parts.sheet import SheetRules
@@ -235,7 +235,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
             bars=[(j.bar.id, *bar_ends(j.bar, index), j.section.radius) for j in jobs], footings=footings))
         pending_panels = panel_stage.make_solids(plan, workers, cache)
         early = tubes + caps + [surface] + footings
-        progress.stage("check: every solid valid (all but the bars)", lambda: check_parts_valid(early))
+        progress.stage("check: every solid valid (all but the bars)", lambda: check_parts_valid(early, valid_shapes(cache.store)))
         made = cache.keep(bkey, progress.stage("parts: bars, saddle-cut and drilled (waiting for the workers)", pending.result, cached=kept_bars is not None))
         panels, panel_joints = panel_stage.panel_parts(plan, progress.stage("parts: panels (waiting for the workers)",
                                                                             pending_panels.result), edges.piece_id)
