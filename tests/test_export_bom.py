@@ -188,3 +188,37 @@ def test_writers_of_a_build(model, tmp_path):
     assert not (tmp_path / "out2").exists()
     with pytest.raises(InputError, match="no writer 'ifc'"):
         write_outputs(build, tmp_path / "out3", writers=("ifc",))
+
+
+def test_writers_on_the_workers_write_what_this_process_would(model, tmp_path, workers):
+    """With Workers, the STEP file and the preview are written on them: the same files are
+    there, the STEP file read back holds the same named solids of the same volumes and colours
+    as the one written here, and an unchecked build is still refused with nothing written."""
+    from fabkernel.designs import Build, Project
+    from fabkernel.designs.spec import PathSpec
+    from fabkernel.model import precise_volume
+
+    if workers.n < 2:
+        pytest.skip("one worker: every writer runs here")
+    project = Project(None, "t", (), PathSpec(((0.0, 0.0), (1.0, 0.0))))
+    build = Build(project, model, writers=("step", "bom", "preview"), checked=frozenset(p.id for p in model))
+    here = write_outputs(build, tmp_path / "here", size=(320, 200))
+    away = write_outputs(build, tmp_path / "away", workers=workers, size=(320, 200))
+    assert list(away) == list(here)
+    assert all(p.is_file() and p.stat().st_size > 0 for p in away.values())
+
+    def solids(path):
+        return {n: round(precise_volume(s), 6) for n, s in read_step(path) if type(s).__name__ == "Solid"}
+
+    assert solids(away["step"]) == solids(here["step"]) and len(solids(here["step"])) == 4
+    def colours(path):
+        return sorted((n, tuple(round(c, 4) for c in col)) for n, _, col in read_step(path, with_colours=True))
+
+    assert colours(away["step"]) == colours(here["step"])
+    import matplotlib.image as mpimg
+
+    a, b = mpimg.imread(away["preview"]), mpimg.imread(here["preview"])
+    assert a.shape == b.shape and abs(a - b).max() < 0.05
+    with pytest.raises(InputError, match="never checked"):
+        write_outputs(Build(project, model, writers=("step", "preview")), tmp_path / "refused", workers=workers)
+    assert not (tmp_path / "refused").exists()

@@ -3,6 +3,11 @@
 A design declares which writers apply to it (``Design.writers``); :func:`write_outputs` runs
 them into one output folder that replaces the old one only when every writer succeeded. The
 IFC writer to come is a row of :data:`WRITERS` like these.
+
+A writer that reads nothing of a Build but its parts' ids, families, materials, colours and
+shapes (the STEP file, the rendered preview) is marked ``on_worker``: given the caller's
+Workers, it runs on one of them while this process writes the rest. What it needs travels as
+bare BRep shapes (about 0.2 s each way on the example), and nothing else of the Build does.
 """
 
 from __future__ import annotations
@@ -13,11 +18,12 @@ from pathlib import Path
 from typing import Callable, Iterable, Mapping
 
 from ..errors import InputError
+from ..model import Model, Part
 from .atomic import atomic_dir
 from .bender import write_bender_tables
 from .bom import write_bom_csv, write_bom_json, write_bom_totals_csv, write_sheets_csv
 from .preview import render_preview
-from .step import write_step
+from .step import part_topods, write_step
 
 __all__ = ["WRITERS", "Writer", "write_outputs"]
 
@@ -29,6 +35,32 @@ class Writer:
     name: str
     what: str
     write: Callable[..., Mapping[str, Path]]
+    #: it reads only what :func:`_shapes_only` carries, so it may run on a worker
+    on_worker: bool = False
+
+
+def _shapes_only(build) -> tuple:
+    """What an ``on_worker`` writer reads of a Build, as it travels to a worker: the model's
+    name, the ids of the solids checked, and per part with a shape its id, family, material,
+    colour and shape (a build123d wrapper of the bare OCC shape, which pickles as BRep)."""
+    rows = tuple((p.id, p.family, p.material, tuple(p.colour),
+                  type(p.shape)(part_topods(p)) if hasattr(p.shape, "wrapped") else p.shape)
+                 for p in build.model.parts if p.shape is not None)
+    return build.model.name, frozenset(build.checked), rows
+
+
+class _ShapesBuild:
+    """A Build as an ``on_worker`` writer sees it: ``model`` (the parts' ids, families,
+    materials, colours and shapes) and ``checked``."""
+
+    def __init__(self, name: str, checked: frozenset, rows: tuple):
+        self.model = Model(name, tuple(Part(i, f, m, shape, colour=c) for i, f, m, c, shape in rows))
+        self.checked = checked
+
+
+def _write_on_worker(job: tuple, context: tuple) -> dict[str, str]:
+    name, folder, options = job
+    return {k: str(v) for k, v in WRITERS[name].write(_ShapesBuild(*context), Path(folder), options).items()}
 
 
 def _step(build, folder: Path, options) -> dict[str, Path]:
@@ -84,10 +116,10 @@ def _preview(build, folder: Path, options) -> dict[str, Path]:
 
 
 WRITERS: dict[str, Writer] = {w.name: w for w in (
-    Writer("step", "model.step: one named, coloured solid per part", _step),
+    Writer("step", "model.step: one named, coloured solid per part", _step, on_worker=True),
     Writer("bom", "bom.csv, bom_totals.csv, bom.json (with the findings)", _bom),
     Writer("bender", "bender/: one LRA bend table per bent tube and a summary", _bender),
-    Writer("preview", "preview.png: a rendered view of the model", _preview),
+    Writer("preview", "preview.png: a rendered view of the model", _preview, on_worker=True),
     Writer("plan", "plan.png and elevation.png: path, steel, footings and the findings marked", _plans),
     Writer("dxf", "dxf/: nested cut sheets (sheet-NN.dxf, .png) and one flat pattern per part (parts/<id>.dxf)", _dxf),
 )}
@@ -107,8 +139,22 @@ def write_outputs(build, out_dir: str | os.PathLike, *, writers: Iterable[str] |
         raise InputError(f"no writer {', '.join(map(repr, unknown))}; the writers are: {', '.join(WRITERS)}")
     out = Path(out_dir)
     written: dict[str, Path] = {}
+    workers = options.get("workers")
+    away = [n for n in names if WRITERS[n].on_worker] if workers is not None and workers.n > 1 else []
     with atomic_dir(out) as tmp:
-        for name in names:
-            for key, path in WRITERS[name].write(build, tmp, options).items():
+        pending = None
+        if away:  # sent first: the workers write them while this process writes the rest
+            sent = {k: options[k] for k in ("size",) if k in options}
+            pending = workers.map_async(_write_on_worker, [(n, str(tmp), sent) for n in away], context=_shapes_only(build))
+        try:
+            found = {n: WRITERS[n].write(build, tmp, options) for n in names if n not in away}
+            if pending is not None:
+                found.update(zip(away, pending.result()))
+        except BaseException:
+            if pending is not None:
+                pending.cancel()
+            raise
+        for name in names:  # in the writers' order, wherever they ran
+            for key, path in found[name].items():
                 written[key] = out / Path(path).relative_to(tmp)
     return written
