@@ -61,7 +61,7 @@ def _rebuilds(project):
 
 def session_rebuilds() -> list[tuple[str, float, int]]:
     """[(what, seconds, parts)]: the example built and written, then each rebuild, written."""
-    from fabkernel.designs import BuildCache, run
+    from fabkernel.designs import WORKER_PRELOAD, BuildCache, run
     from fabkernel.export import write_outputs
     from fabkernel.parallel import Workers
     from fabkernel.project import load_project
@@ -69,7 +69,7 @@ def session_rebuilds() -> list[tuple[str, float, int]]:
     project = load_project(EXAMPLE)
     cache = BuildCache()
     rows = []
-    with tempfile.TemporaryDirectory() as tmp, Workers(preload=("build123d", "fabkernel.parts", "fabkernel.details")) as workers:
+    with tempfile.TemporaryDirectory() as tmp, Workers(preload=WORKER_PRELOAD) as workers:
         t = time.perf_counter()
         build = run(project, cache=cache, workers=workers)
         write_outputs(build, Path(tmp) / "out", workers=workers, cache=cache)

@@ -139,7 +139,7 @@ def _build(args: argparse.Namespace) -> int:
     # -- end of the output check ------------------------------------------------------------
     import time
 
-    from .designs import Progress, run
+    from .designs import WORKER_PRELOAD, Progress, run
     from .export import write_outputs
     from .findings import failing
     from .parallel import Workers
@@ -152,7 +152,7 @@ def _build(args: argparse.Namespace) -> int:
         print(f"fabkernel build {args.project} ({project.design}) -> {args.output}", file=sys.stderr)
     # the workers start now and import the kernel while the motion and curves are made here
     # and stay for the export, where the nester's seeds run on them
-    with Workers(preload=("build123d", "fabkernel.parts", "fabkernel.details")) as workers:
+    with Workers(preload=WORKER_PRELOAD) as workers:
         build = run(project, workers=workers, progress=progress)
         skip = ("preview",) if args.no_preview else ()
         files = progress.stage("export: " + ", ".join(w for w in build.writers if w not in skip),

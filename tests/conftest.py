@@ -46,9 +46,10 @@ def _recording(name: str) -> Path:
 def workers():
     """The test session's worker processes (FABKERNEL_WORKERS, else every core), started once
     and handed to every build that asks for them."""
+    from fabkernel.designs import WORKER_PRELOAD
     from fabkernel.parallel import Workers
 
-    with Workers(preload=("build123d", "fabkernel.parts", "fabkernel.details")) as w:
+    with Workers(preload=WORKER_PRELOAD) as w:
         yield w
 
 

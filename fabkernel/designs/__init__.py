@@ -28,6 +28,7 @@ from .stages import BuildCache, Progress
 
 __all__ = [
     "BUILTIN",
+    "WORKER_PRELOAD",
     "Build",
     "BuildCache",
     "CleanSpec",
@@ -47,6 +48,12 @@ __all__ = [
 BUILTIN = {"climber": "fabkernel.designs.climber"}
 _REGISTERED: dict[str, "Design"] = {}
 ENTRY_POINT_GROUP = "fabkernel.designs"
+
+
+#: what a build's worker processes import before their first task (fabkernel.parallel.Workers'
+#: ``preload``): the kernel the parts are made with, and the writers that run on the workers
+#: (the STEP file, the preview), so that no task waits for an import
+WORKER_PRELOAD = ("build123d", "cadquery", "fabkernel.parts", "fabkernel.details", "fabkernel.export")
 
 
 @dataclass(frozen=True, eq=False)

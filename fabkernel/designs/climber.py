@@ -293,7 +293,7 @@ DESIGN = Design(
     "climber", build,
     sections={"structure": StructureSpec, "crossings": CrossingsSpec, "footings": FootingsSpec, "surface": SurfaceSpec,
               "panels": panel_stage.PanelsSpec, "sheets": SheetRules},
-    writers=("step", "bom", "bender", "preview", "plan", "dxf"),
+    writers=("step", "preview", "plan", "bender", "bom", "dxf"),  # the first two on the workers, if any
     checks=(load_path, stock_lengths, ground_clearance),
     validate=_validate,
     summary="the playscape climber of thesis 4.2: bent edge tubes, climbing grids, footings, surfacing",
