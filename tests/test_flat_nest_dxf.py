@@ -161,7 +161,8 @@ def _polygon_part(pid: str, ring) -> FlatPart:
 def test_a_profile_holds_the_outline_in_every_column():
     """The drop nester's profile of a triangle, at each turn: in every column the outline's
     lowest and highest points there (computed here from the triangle's edges) lie within the
-    profile's, and no more than the column's rise and the widening outside them."""
+    profile's, and no farther outside them than the widening reaches at the sharpest corner
+    (mitred: the widening over the sine of half its angle)."""
     from fabkernel.drawings.drop import COLUMN_MM, WIDEN_MM, profiles
 
     w, h = 1200.0, 400.0
@@ -169,6 +170,7 @@ def test_a_profile_holds_the_outline_in_every_column():
     shapes = profiles(part, SheetRules())
     assert sorted(p.angle_deg for p in shapes) == [0.0, 90.0, 180.0, 270.0]
     upright = next(p for p in shapes if p.angle_deg == 0.0)
+    reach = min(WIDEN_MM / math.sin(math.atan2(h, w) / 2.0), 5.0 * WIDEN_MM)  # the mitre at the sharpest corner
     assert upright.x0 == pytest.approx(-WIDEN_MM, abs=1e-6)
     for j in range(upright.columns):
         a = max(0.0, upright.x0 + j * COLUMN_MM)
@@ -177,10 +179,11 @@ def test_a_profile_holds_the_outline_in_every_column():
             continue
         top = h * (1 - a / w)  # the hypotenuse falls to the right: its highest point is at a
         assert upright.lo[j] <= 0.0 and upright.lo[j] >= -WIDEN_MM - 1e-6
-        assert upright.up[j] >= top - 1e-6 and upright.up[j] <= top + 1e-6 + WIDEN_MM * 1.2
+        assert upright.up[j] >= top - 1e-6 and upright.up[j] <= top + 1e-6 + reach
     flipped = next(p for p in shapes if p.angle_deg == 180.0)
-    assert flipped.height == pytest.approx(h + 2 * WIDEN_MM, abs=1e-3)
-    assert flipped.columns == math.ceil((w + 2 * WIDEN_MM) / COLUMN_MM - 1e-9)
+    most = 5.0 * WIDEN_MM  # shapely bevels a mitre longer than five widenings
+    assert h + 2 * WIDEN_MM - 1e-6 <= flipped.height <= h + WIDEN_MM + most + 1e-6
+    assert math.ceil((w + 2 * WIDEN_MM) / COLUMN_MM - 1e-9) <= flipped.columns <= math.ceil((w + WIDEN_MM + most) / COLUMN_MM)
     tall = _polygon_part("tall", [(0, 0), (2000, 0), (2000, 100), (0, 100)])
     assert sorted(p.angle_deg for p in profiles(tall, SheetRules())) == [0.0, 180.0]  # 2000 mm across no sheet
 
@@ -201,6 +204,15 @@ def test_two_wedges_that_fill_a_sheet_together_share_it():
     ga, gb = (Polygon(p.outline.sampled(0.01)) for p in layout.sheets()[0])
     assert ga.distance(gb) >= 5.0 - 1e-6
     assert layout.utilisation == pytest.approx(2 * 0.5 * 2900 * 1400 / (1500 * 3000), rel=1e-3)
+
+
+def test_a_part_as_long_as_the_sheet_allows_is_nested():
+    """A strip exactly as long as the sheet inside its margins, and one 0.05 mm shorter: each
+    is laid on a sheet, within the margin, as the check measures it."""
+    for length in (2980.0, 2979.95):
+        part = _polygon_part("long", [(0, 0), (length, 0), (length, 300), (0, 300)])
+        layout = nest([part], SheetRules(search_iterations=1))
+        assert layout.sheet_count == 1 and verify(layout) == []
 
 
 def test_the_drop_nester_gives_the_same_sheets_from_the_same_seed():

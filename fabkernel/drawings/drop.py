@@ -49,20 +49,23 @@ RESTARTS = 3
 #: first, with neighbours of like size swapped
 SHAKE = 0.4
 #: the outline the profiles are measured on holds the true outline, arcs included: it is the
-#: outline sampled to 0.05 mm widened by this (mm)
+#: outline sampled to 0.05 mm (its chords within that of the arcs) widened by this (mm)
 WIDEN_MM = 0.1
-#: kept beyond the spacing and margin, against the rounding of the sums
+#: kept beyond the spacing between two parts, against the rounding of the sums
 SLACK_MM = 0.01
 
 
 @dataclass(frozen=True)
 class Profile:
-    """One part at one turn: placed at column ``i`` it is moved by (``margin + i * column -
-    x0``, dy), and in its column ``j`` it reaches from ``lo[j] + dy`` to ``up[j] + dy``."""
+    """One part at one turn, measured on its outline widened by :data:`WIDEN_MM`: placed at
+    column ``i`` it is moved by (``margin - WIDEN_MM + i * column - x0``, dy), spans
+    ``length`` from there, and in its column ``j`` reaches from ``lo[j] + dy`` to
+    ``up[j] + dy``."""
 
     part_id: str
     angle_deg: float
     x0: float
+    length: float
     lo: np.ndarray
     up: np.ndarray
 
@@ -80,21 +83,23 @@ def profiles(part, rules: SheetRules, column: float = COLUMN_MM) -> list[Profile
     import shapely
     from shapely.geometry import Polygon
 
-    length, width = rules.usable
-    outline = Polygon(part.outline.sampled(0.05)).buffer(WIDEN_MM, quad_segs=4)
+    # the widened outline may reach into the margin by its widening: the part itself does not
+    length, width = (u + 2.0 * WIDEN_MM for u in rules.usable)
+    # mitred, so that the widened outline stands WIDEN_MM off every edge, corners included
+    outline = Polygon(part.outline.sampled(0.05)).buffer(WIDEN_MM, join_style="mitre")
     out = []
     for angle in rules.angles:
         g = shapely.affinity.rotate(outline, angle, origin=(0.0, 0.0))
         x0, y0, x1, y1 = g.bounds
-        n = max(1, math.ceil((x1 - x0) / column - 1e-9))
-        if n * column > length + 1e-9 or y1 - y0 > width + 1e-9:
+        if x1 - x0 > length + 1e-9 or y1 - y0 > width + 1e-9:
             continue
+        n = max(1, math.ceil((x1 - x0) / column - 1e-9))
         edges = x0 + column * np.arange(n + 1)
         bounds = shapely.bounds(shapely.intersection(g, shapely.box(edges[:-1], y0 - 1.0, edges[1:], y1 + 1.0)))
         lo, up = bounds[:, 1], bounds[:, 3]
         # a column the outline only grazes (its clip is empty): nothing of the part stands there
         lo, up = np.where(np.isnan(lo), np.inf, lo), np.where(np.isnan(up), -np.inf, up)
-        out.append(Profile(part.id, float(angle), float(x0), lo, up))
+        out.append(Profile(part.id, float(angle), float(x0), float(x1 - x0), lo, up))
     return out
 
 
@@ -103,13 +108,20 @@ def fill_sheet(order: Sequence[str], shapes: dict[str, list[Profile]], rules: Sh
     """One sheet filled from ``order``: each part in turn is laid where it leaves the least
     waste below it (then the lowest), at any column and turn; a part that fits nowhere is
     passed over. Returns [(part id, turn deg, dx, dy)]."""
-    length, _ = rules.usable
-    m, s = rules.margin_mm, rules.spacing_mm + SLACK_MM
-    top_limit = rules.width_mm - m - SLACK_MM
-    n_cols = int(math.floor(length / column + 1e-9))
+    # the profiles hold the parts widened by WIDEN_MM: they may come that much nearer the
+    # sheet's edge (a part as long as the sheet inside its margin then touches the margin) and
+    # twice that much nearer each other than the parts themselves
+    m = rules.margin_mm - WIDEN_MM
+    s = rules.spacing_mm - 2.0 * WIDEN_MM + SLACK_MM
+    length = rules.length_mm - 2.0 * m
+    top_limit = rules.width_mm - m
+    # the last column may be cut short by the sheet's end: a part placed there keeps its
+    # length within the sheet's
+    n_cols = int(math.ceil(length / column - 1e-9))
+    starts = column * np.arange(n_cols)
     reach = int(math.ceil(s / column))  # columns within the spacing along the length
     # the skyline: the highest point in each column; an empty column rests a part on the margin
-    sky = np.full(n_cols, m + SLACK_MM - s)
+    sky = np.full(n_cols, m - s)
     placed = []
     for pid in order:
         padded = np.pad(sky, reach, constant_values=-np.inf)
@@ -122,7 +134,7 @@ def fill_sheet(order: Sequence[str], shapes: dict[str, list[Profile]], rules: Sh
                 continue
             under = sliding_window_view(near, n)  # (places, n)
             dy = np.max(under - prof.lo, axis=1) + s
-            fits = dy + prof.up.max() <= top_limit
+            fits = (dy + prof.up.max() <= top_limit + 1e-9) & (starts[:len(dy)] + prof.length <= length + 1e-9)
             if not fits.any():
                 continue
             # the waste below the part: over the columns it stands in, its foot above the
