@@ -785,23 +785,9 @@ def panel_findings(panel: Panel, material: SheetMaterial) -> list[Finding]:
 # --- the solid ------------------------------------------------------------------------------
 
 
-#: a piece of the sheet within one of the strip's triangles is one plane face when both its
-#: offset faces lie within this (mm) of the triangle's offset planes; else it is triangulated
-PLANE_TOL_MM = 1e-7
-
-
-def _mesh(panel: Panel, holes: bool, half_t: float = 0.0):
-    """The panel's outline (and its holes as polygons, if ``holes``) on the strip, as the
-    faces of its middle surface: (vertices 2D, vertices 3D, offset directions, faces). A face
-    is a ring of vertex ids, clockwise as the strip's triangles run: the whole piece of the
-    sheet inside one triangle of the strip where that piece is a plain polygon and its
-    offsets, ``half_t`` to either side, stay plane (:data:`PLANE_TOL_MM`), else that piece's
-    triangles. A vertex's offset
-    direction ``x`` has ``n . x = 1`` for the normal ``n`` of every triangle around it (the
-    mitre where two meet, the least-squares fit where a fan meets), so each face of the sheet
-    stands half the thickness off its plane and the solid's volume is its area times the
-    thickness. Each face is given as (its ring or None, its triangles), the triangles for where
-    OCC cannot make the ring one valid face."""
+def _mesh(panel: Panel, holes: bool):
+    """Triangles of the panel's outline (and its holes as polygons, if ``holes``) on the strip:
+    (vertices 2D, vertices 3D, normals, tris)."""
     import shapely
     from shapely.geometry import Polygon
 
@@ -818,6 +804,7 @@ def _mesh(panel: Panel, holes: bool, half_t: float = 0.0):
     keys: dict[tuple[float, float], int] = {}
     v2: list[tuple[float, float]] = []
     owner: list[set[int]] = []
+    tris = []
 
     def vid(p, t):
         key = (round(p[0], 5), round(p[1], 5))
@@ -829,36 +816,23 @@ def _mesh(panel: Panel, holes: bool, half_t: float = 0.0):
         owner[k].add(t)
         return k
 
-    def clockwise(ids):
-        c = np.asarray([v2[i] for i in ids])
-        area2 = float(np.dot(c[:, 0], np.roll(c[:, 1], -1)) - np.dot(np.roll(c[:, 0], -1), c[:, 1]))
-        return ids[::-1] if area2 > 0 else ids
-
-    pieces = []  # (triangle, the piece as one ring or None, the piece's triangles)
     k0, k1 = panel.rulings
     for t in range(k0, k1):
         piece = Polygon(tri2[t]).intersection(poly)
         if piece.is_empty or piece.area < 1e-6:
             continue
-        for g in getattr(piece, "geoms", [piece]):
-            if g.geom_type != "Polygon" or g.area <= 1e-9:
+        polys = [g for g in getattr(piece, "geoms", [piece]) if g.geom_type == "Polygon" and g.area > 1e-9]
+        for tri in (tr for g in polys for tr in shapely.constrained_delaunay_triangles(g).geoms):
+            c = np.asarray(tri.exterior.coords)[:3]
+            if abs(Polygon(c).area) < 1e-8:
                 continue
-            tris = []
-            for tri in shapely.constrained_delaunay_triangles(g).geoms:
-                c = np.asarray(tri.exterior.coords)[:3]
-                if abs(Polygon(c).area) < 1e-8:
-                    continue
-                ids = [vid(p, t) for p in c]
-                if len(set(ids)) < 3:  # two corners merged: a sliver of no area
-                    continue
-                tris.append(clockwise(ids))
-            whole = None
-            if not g.interiors:
-                ids = [vid(p, t) for p in np.asarray(g.exterior.coords)[:-1]]
-                ids = [i for n_i, i in enumerate(ids) if i != ids[n_i - 1]]  # corners merged by the rounding
-                if len(set(ids)) == len(ids) >= 3:
-                    whole = clockwise(ids)
-            pieces.append((t, whole, tris))
+            ids = [vid(p, t) for p in c]
+            if len(set(ids)) < 3:  # two corners merged: a sliver of no area
+                continue
+            e1, e2 = c[1] - c[0], c[2] - c[0]
+            if e1[0] * e2[1] - e1[1] * e2[0] > 0:  # the strip's triangles run clockwise
+                ids = [ids[0], ids[2], ids[1]]
+            tris.append(ids)
     v2a = np.asarray(v2)
     # a vertex on a ruling takes the normal halfway between the triangles on both sides
     idx, _ = strip.locate(v2a, panel.triangles)
@@ -867,6 +841,9 @@ def _mesh(panel: Panel, holes: bool, half_t: float = 0.0):
         t = int(idx[n_i])
         if t >= 0:
             o.add(t)
+    # each face of the sheet stands off every plane of the strip around a vertex by half the
+    # thickness: the offset x with n . x = 1 for each such plane (the mitre where two meet, the
+    # least-squares fit where a fan meets), so the solid's volume is its area times the thickness
     nv = np.empty((len(owner), 3))
     for n_i, o in enumerate(owner):
         N = np.unique(np.round(normals[sorted(o)], 12), axis=0)
@@ -875,17 +852,10 @@ def _mesh(panel: Panel, holes: bool, half_t: float = 0.0):
         else:
             x = np.linalg.lstsq(N, np.ones(len(N)), rcond=1e-6)[0]
             nv[n_i] = x if np.linalg.norm(x) < 3.0 else N.mean(axis=0) / np.linalg.norm(N.mean(axis=0))
-    faces = []
-    for t, whole, tris in pieces:
-        # plane when every corner's offset stands off the triangle's plane by the same amount
-        plane = whole is not None and np.abs(nv[whole] @ normals[t] - 1.0).max() * half_t <= PLANE_TOL_MM
-        faces.append((whole if plane else None, tris))
-    return v2a, v3, nv, faces
+    return v2a, v3, nv, np.asarray(tris, int)
 
 
-def _face(points, strict: bool = True):
-    """The plane face bounded by the polygon ``points``; where OCC cannot make it, None, or
-    GeometryError when ``strict``."""
+def _face(points):
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakePolygon
     from OCP.gp import gp_Pnt
 
@@ -893,12 +863,7 @@ def _face(points, strict: bool = True):
     for p in points:
         poly.Add(gp_Pnt(*map(float, p)))
     poly.Close()
-    made = BRepBuilderAPI_MakeFace(poly.Wire(), True)
-    if made.IsDone():
-        return made.Face()
-    if strict:
-        raise GeometryError(f"a face of {len(points)} corners is not plane: OCC cannot make it")
-    return None
+    return BRepBuilderAPI_MakeFace(poly.Wire(), True).Face()
 
 
 def _sewn(panel: Panel, thickness: float, holes: bool):
@@ -915,36 +880,20 @@ def _sewn(panel: Panel, thickness: float, holes: bool):
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopoDS import TopoDS
 
+    _, v3, nv, tris = _mesh(panel, holes)
     h = thickness / 2.0
-    _, v3, nv, faces = _mesh(panel, holes, h)
     top, bot = v3 + h * nv, v3 - h * nv
     sew = BRepBuilderAPI_Sewing(1e-4)
     count: dict[tuple[int, int], int] = {}
-    rings = []
-    for whole, tris in faces:
-        made = [_face(top[whole], False), _face(bot[whole[::-1]], False)] if whole is not None else []
-        if made and all(f is not None and _valid(f) for f in made):  # one face each side
-            rings.append(whole)
-            for f in made:
-                sew.Add(f)
-            continue
-        for tri in tris:
-            rings.append(tri)
-            sew.Add(_face(top[tri]))
-            sew.Add(_face(bot[tri[::-1]]))
-    for ring in rings:
-        for e in zip(ring, ring[1:] + ring[:1]):
+    for a, b, c in tris:
+        sew.Add(_face([top[a], top[b], top[c]]))
+        sew.Add(_face([bot[a], bot[c], bot[b]]))
+        for e in ((a, b), (b, c), (c, a)):
             key = (min(e), max(e))
             count[key] = count.get(key, 0) + 1
-    directed = {e for ring in rings for e in zip(ring, ring[1:] + ring[:1])}
+    directed = {(a, b) for t in tris for a, b in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))}
     for a, b in directed:
-        if count[(min(a, b), max(a, b))] != 1:
-            continue
-        # a boundary edge, the sheet's cut edge: a plane quad where both ends stand off along
-        # one direction (inside one of the strip's triangles), else two triangles
-        if np.array_equal(nv[a], nv[b]):
-            sew.Add(_face([top[b], top[a], bot[a], bot[b]]))
-        else:
+        if count[(min(a, b), max(a, b))] == 1:  # a boundary edge: the sheet's cut edge
             sew.Add(_face([top[b], top[a], bot[a]]))
             sew.Add(_face([top[b], bot[a], bot[b]]))
     sew.Perform()
