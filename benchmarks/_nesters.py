@@ -16,7 +16,7 @@ from typing import Sequence
 import numpy as np
 
 from fabkernel.drawings.flat import FlatPart
-from fabkernel.drawings.nest import Layout, Placement, _too_large
+from fabkernel.drawings.nest import Layout, Placement, _too_large, seeds_in_turn
 from fabkernel.errors import GeometryError
 from fabkernel.parts.sheet import SheetRules
 
@@ -238,25 +238,7 @@ def unesting_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None,
     _too_large(parts, rules)
     t0 = time.perf_counter()
     search = _Search(parts, rules, time.time() + rules.time_limit_s, progress)
-    seeds = list(range(rules.seed, rules.seed + _RESTARTS))
-    if workers is not None and workers.n > 1 and len(seeds) > 1:
-        if progress:
-            progress(f"seeds {seeds[1]}..{seeds[-1]} on the workers, seed {seeds[0]} here")
-        pending = workers.map_async(_search_seed, seeds[1:], context=search)
-        found = [search.search(seeds[0])] + pending.result()
-    else:
-        found = None
-    used, best, capped = search.used, None, False
-    for k, seed in enumerate(seeds):
-        if best is not None and (len(best) <= search.fewest or time.time() >= search.deadline):
-            break
-        sheets, cut = found[k] if found is not None else search.search(seed)
-        capped = capped or cut
-        # fewest sheets; then the emptiest last sheet (the larger offcut); then the first seed
-        if best is None or (len(sheets), used(min(sheets, key=used))) < (len(best), used(min(best, key=used))):
-            best = sheets
-    sheets = best
-    sheets.sort(key=lambda s: -used(s))
+    sheets, capped = seeds_in_turn(search, list(range(rules.seed, rules.seed + _RESTARTS)), _search_seed, workers)
     placements = tuple(Placement(str(pl["geometry_id"]), k, math.degrees(pl["rotation"][0]) if pl["rotation"] else 0.0,
                                  float(pl["position"][0]), float(pl["position"][1]))  # radians out, degrees in
                        for k, s in enumerate(sheets) for pl in s)

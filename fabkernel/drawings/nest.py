@@ -28,7 +28,7 @@ from ..errors import GeometryError, InputError
 from ..parts.sheet import SheetRules
 from .flat import FlatPart
 
-__all__ = ["SheetRules", "Placement", "Layout", "nest", "verify", "drop_layout", "rectpack_layout"]
+__all__ = ["SheetRules", "Placement", "Layout", "nest", "verify", "drop_layout", "rectpack_layout", "seeds_in_turn"]
 
 
 @dataclass(frozen=True)
@@ -161,6 +161,33 @@ def _drop_seed(seed: int, search: _Drop):
     return search.search(seed)
 
 
+def seeds_in_turn(search, seeds: list[int], on_worker, workers=None, progress=None) -> tuple[list, bool]:
+    """(the sheets of the best of ``seeds``, whether a time limit cut a search short), fullest
+    sheet first. ``search`` has ``search(seed) -> (sheets, cut)``, ``used(sheet)`` (its share
+    of the sheet's area), ``fewest`` (the sheets the parts' area needs) and ``deadline``
+    (time.time()). The best has the fewest sheets, then the emptiest last sheet (the larger
+    offcut), then the earliest seed; the seeds are read in turn, stopping at the first that
+    reaches ``fewest`` or at the deadline. With ``workers``, the seeds after the first are
+    searched on them by ``on_worker(seed, search)`` while the first is searched here: the
+    layout is the same as without them."""
+    found = None
+    if workers is not None and workers.n > 1 and len(seeds) > 1:
+        pending = workers.map_async(on_worker, seeds[1:], context=search)
+        found = [search.search(seeds[0])] + pending.result()
+    used, best, capped = search.used, None, False
+    for k, seed in enumerate(seeds):
+        if best is not None and (len(best) <= search.fewest or time.time() >= search.deadline):
+            break
+        sheets, cut = found[k] if found is not None else search.search(seed)
+        capped = capped or cut
+        if progress:
+            progress(f"seed {seed}: {len(sheets)} sheets")
+        if best is None or (len(sheets), used(min(sheets, key=used))) < (len(best), used(min(best, key=used))):
+            best = sheets
+    best.sort(key=lambda s: -used(s))
+    return best, capped
+
+
 def drop_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None, workers=None) -> Layout:
     """Parts nested by the drop nester (:mod:`fabkernel.drawings.drop`): sheet by sheet, each
     taking the parts of the best of ``search_iterations`` orders, from ``RESTARTS`` seeds; the
@@ -175,23 +202,7 @@ def drop_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None, wor
     _too_large(parts, rules)
     t0 = time.perf_counter()
     search = _Drop(parts, rules, time.time() + rules.time_limit_s)
-    seeds = list(range(rules.seed, rules.seed + RESTARTS))
-    if workers is not None and workers.n > 1:
-        pending = workers.map_async(_drop_seed, seeds[1:], context=search)
-        found = [search.search(seeds[0])] + pending.result()
-    else:
-        found = None
-    used, best, capped = search.used, None, False
-    for k, seed in enumerate(seeds):
-        if best is not None and (len(best) <= search.fewest or time.time() >= search.deadline):
-            break
-        sheets, cut = found[k] if found is not None else search.search(seed)
-        capped = capped or cut
-        if progress:
-            progress(f"seed {seed}: {len(sheets)} sheets")
-        if best is None or (len(sheets), used(min(sheets, key=used))) < (len(best), used(min(best, key=used))):
-            best = sheets
-    best.sort(key=lambda s: -used(s))
+    best, capped = seeds_in_turn(search, list(range(rules.seed, rules.seed + RESTARTS)), _drop_seed, workers, progress)
     placements = tuple(Placement(pid, k, angle, dx, dy) for k, s in enumerate(best) for pid, angle, dx, dy in s)
     name = "drop, sheet by sheet" + (" (cut short by time_limit_s)" if capped else "")
     return Layout(rules, placements, name, time.perf_counter() - t0, {p.id: p for p in parts})
