@@ -16,7 +16,7 @@ from typing import Sequence
 import numpy as np
 
 from fabkernel.drawings.flat import FlatPart
-from fabkernel.drawings.nest import Layout, Placement, _too_large, seeds_in_turn
+from fabkernel.drawings.nest import Layout, Placement, SeedSearch, _too_large, seeds_in_turn
 from fabkernel.errors import GeometryError
 from fabkernel.parts.sheet import SheetRules
 
@@ -138,19 +138,17 @@ _RENEST_MOST = 4
 _RESTARTS = 3
 
 
-class _Search:
-    """The search of one seed over the parts (see :func:`unesting_layout`). It holds only data,
-    so it travels to the workers as a map's context; the progress callback stays at home."""
+class _Search(SeedSearch):
+    """The search of one seed over the parts (see :func:`unesting_layout`); the progress
+    callback stays at home when it travels."""
 
     def __init__(self, parts: Sequence[FlatPart], rules: SheetRules, deadline: float, progress=None):
-        self.rules = rules
+        super().__init__(parts, rules, deadline)
         self.geoms = {p.id: _unesting_geometry(p, rules) for p in parts}
-        self.area = {p.id: p.outline.area for p in parts}
-        length, width = rules.usable
-        self.sheet_area = length * width
-        self.fewest = math.ceil(sum(self.area.values()) / self.sheet_area - 1e-9)
-        self.deadline = deadline  # time.time(), the same clock in every process
         self.progress = progress
+
+    def part_id(self, placed) -> str:
+        return str(placed["geometry_id"])
 
     def __getstate__(self):
         return {**self.__dict__, "progress": None}
@@ -187,9 +185,6 @@ class _Search:
             if self.progress and most is None:
                 self.progress(f"seed {seed}, sheet {len(out)}: {len(placed)} parts, {len(rest)} left")
         return out, capped
-
-    def used(self, sheet: list[dict]) -> float:
-        return sum(self.area[str(pl["geometry_id"])] for pl in sheet) / self.sheet_area
 
     def search(self, seed: int) -> tuple[list[list[dict]], bool]:
         """(the sheets this seed finds, whether the time limit cut it short)."""

@@ -28,7 +28,8 @@ from ..errors import GeometryError, InputError
 from ..parts.sheet import SheetRules
 from .flat import FlatPart
 
-__all__ = ["SheetRules", "Placement", "Layout", "nest", "verify", "drop_layout", "rectpack_layout", "seeds_in_turn"]
+__all__ = ["SheetRules", "Placement", "Layout", "nest", "verify", "drop_layout", "rectpack_layout", "seeds_in_turn",
+           "SeedSearch"]
 
 
 @dataclass(frozen=True)
@@ -133,28 +134,41 @@ def rectpack_layout(parts: Sequence[FlatPart], rules: SheetRules) -> Layout:
     return Layout(rules, tuple(placements), "rectpack (boxes)", time.perf_counter() - t0, {p.id: p for p in parts})
 
 
-class _Drop:
-    """The drop nester's search of one seed (fabkernel.drawings.drop). It holds only data, so
-    it travels to the workers as a map's context."""
+class SeedSearch:
+    """A nester's search over ``parts`` as :func:`seeds_in_turn` reads it: ``search(seed)``
+    (from the subclass), the parts' areas, the sheets their area needs at the least, the
+    deadline and each sheet's share of its area. It holds only data, so it travels to the
+    workers as a map's context."""
 
     def __init__(self, parts: Sequence[FlatPart], rules: SheetRules, deadline: float):
-        from .drop import profiles
-
         self.rules = rules
-        self.shapes = {p.id: profiles(p, rules) for p in parts}
         self.area = {p.id: p.outline.area for p in parts}
         length, width = rules.usable
         self.sheet_area = length * width
         self.fewest = math.ceil(sum(self.area.values()) / self.sheet_area - 1e-9)
         self.deadline = deadline  # time.time(), the same clock in every process
 
+    def part_id(self, placed) -> str:
+        """The id of the part of one of the search's placements."""
+        return placed[0]
+
+    def used(self, sheet) -> float:
+        return sum(self.area[self.part_id(g)] for g in sheet) / self.sheet_area
+
+
+class _Drop(SeedSearch):
+    """The drop nester's search of one seed (fabkernel.drawings.drop)."""
+
+    def __init__(self, parts: Sequence[FlatPart], rules: SheetRules, deadline: float):
+        from .drop import profiles
+
+        super().__init__(parts, rules, deadline)
+        self.shapes = {p.id: profiles(p, rules) for p in parts}
+
     def search(self, seed: int):
         from .drop import drop_sheets
 
         return drop_sheets(self.shapes, self.area, self.rules, seed, self.deadline)
-
-    def used(self, sheet) -> float:
-        return sum(self.area[g[0]] for g in sheet) / self.sheet_area
 
 
 def _drop_seed(seed: int, search: _Drop):
@@ -163,9 +177,7 @@ def _drop_seed(seed: int, search: _Drop):
 
 def seeds_in_turn(search, seeds: list[int], on_worker, workers=None, progress=None) -> tuple[list, bool]:
     """(the sheets of the best of ``seeds``, whether a time limit cut a search short), fullest
-    sheet first. ``search`` has ``search(seed) -> (sheets, cut)``, ``used(sheet)`` (its share
-    of the sheet's area), ``fewest`` (the sheets the parts' area needs) and ``deadline``
-    (time.time()). The best has the fewest sheets, then the emptiest last sheet (the larger
+    sheet first, ``search`` being a :class:`SeedSearch`. The best has the fewest sheets, then the emptiest last sheet (the larger
     offcut), then the earliest seed; the seeds are read in turn, stopping at the first that
     reaches ``fewest`` or at the deadline. With ``workers``, the seeds after the first are
     searched on them by ``on_worker(seed, search)`` while the first is searched here: the
