@@ -79,17 +79,22 @@ def _nearest(pb: _Problem, r_min: float, name: str) -> tuple[_Spline, np.ndarray
     made again at FIT_NEAREST_WIDE_WALK and the nearer of the two kept; if neither keeps
     r_min, the rounding walks again with wider radii until its own curve keeps r_min, the
     answer then if the rounds still fail."""
-    best = _nearest_rounds(pb, *_fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM,
-                                                 margin=FIT_ROUND_MARGINS[0]), r_min)
+    def walked(margins, strict=False):
+        return _nearest_rounds(pb, *_fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM, margins=margins,
+                                                 strict=strict), r_min)
+
+    best = walked(FIT_ROUND_MARGINS[:1])
     if not best[2]:
         # no round came nearer: the walker turned at its full rate for long, faster than the
         # cone's sufficient condition on |c''| allows; walk wide enough that its curve meets it
-        wide = _nearest_rounds(pb, *_fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM,
-                                                 margin=FIT_NEAREST_WIDE_WALK), r_min)
+        wide = walked((FIT_NEAREST_WIDE_WALK,))
         if wide[2] is not None and wide[3] < best[3]:
             best = wide
     if best[2] is None:
-        best = _nearest_rounds(pb, *_fit_rounded(pb, r_min, name, tol=FIT_NEAREST_TOL_MM), r_min)
+        # both walks' curves broke r_min (kept None): the strict walk goes on from the margins
+        # not walked yet
+        best = walked(tuple(m for m in FIT_ROUND_MARGINS if m not in (FIT_ROUND_MARGINS[0], FIT_NEAREST_WIDE_WALK)),
+                      strict=True)
     return best[0], best[1]
 
 

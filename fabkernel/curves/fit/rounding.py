@@ -48,13 +48,12 @@ FIT_RMIN_MARGIN = 1.01
 
 
 def _fit_rounded(pb: _Problem, r_min: float, name: str, tol: float | None = None,
-                 margin: float | None = None) -> tuple[_Spline, np.ndarray]:
-    """Fit the rounded path (within FIT_ROUND_KEEP of ``tol``, pb.tol if not given); walk again
-    with a wider radius while the spline's own overshoot still breaks r_min, and smooth
-    locally only as the last resort. With ``margin``: the curve of one walk at that margin,
-    whatever its radius."""
-    strict = margin is None
-    for walk in FIT_ROUND_MARGINS if strict else (margin,):
+                 margins: tuple[float, ...] = FIT_ROUND_MARGINS, strict: bool = True) -> tuple[_Spline, np.ndarray]:
+    """Fit the rounded path (within FIT_ROUND_KEEP of ``tol``, pb.tol if not given), walked at
+    each of ``margins`` in turn while the spline's own overshoot still breaks r_min, and
+    smoothed locally only as the last resort. Not ``strict``: the curve of the walk at the
+    first margin, whatever its radius."""
+    for walk in margins if strict else margins[:1]:
         pt, idx, e = _rounded_problem(pb, r_min, walk, pb.tol if tol is None else tol)
         far = e > FIT_ROUND_LOST * r_min
         if far.any() or len(pt.X) < pt.k + 1:
