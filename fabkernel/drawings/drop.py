@@ -26,6 +26,7 @@ outlines, not by this module. Lengths mm.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -77,14 +78,36 @@ class Profile:
     def height(self) -> float:
         return float(self.up.max() - self.lo.min())
 
+    # what the search reads on every try, made once (the profile is frozen)
+    @functools.cached_property
+    def top(self) -> float:
+        return float(self.up.max())
+
+    @functools.cached_property
+    def stands(self) -> np.ndarray:
+        """1.0 in the columns where the part stands, 0.0 in those it only grazes."""
+        return np.isfinite(self.lo).astype(float)
+
+    @functools.cached_property
+    def foot(self) -> float:
+        """The sum of the part's lowest points over the columns where it stands."""
+        return float(self.lo[np.isfinite(self.lo)].sum())
+
+
+def _room(rules: SheetRules) -> tuple[float, float, float]:
+    """(margin, length, width) the profiles may take: they hold the parts widened by
+    WIDEN_MM, so they may come that much nearer the sheet's edge than the parts themselves (a
+    part as long as the sheet inside its margin then touches the margin)."""
+    m = rules.margin_mm - WIDEN_MM
+    return m, rules.length_mm - 2.0 * m, rules.width_mm - 2.0 * m
+
 
 def profiles(part, rules: SheetRules, column: float = COLUMN_MM) -> list[Profile]:
     """The part's profiles at the turns the rules allow, those that fit the usable sheet."""
     import shapely
     from shapely.geometry import Polygon
 
-    # the widened outline may reach into the margin by its widening: the part itself does not
-    length, width = (u + 2.0 * WIDEN_MM for u in rules.usable)
+    _, length, width = _room(rules)
     # mitred, so that the widened outline stands WIDEN_MM off every edge, corners included
     outline = Polygon(part.outline.sampled(0.05)).buffer(WIDEN_MM, join_style="mitre")
     out = []
@@ -108,13 +131,10 @@ def fill_sheet(order: Sequence[str], shapes: dict[str, list[Profile]], rules: Sh
     """One sheet filled from ``order``: each part in turn is laid where it leaves the least
     waste below it (then the lowest), at any column and turn; a part that fits nowhere is
     passed over. Returns [(part id, turn deg, dx, dy)]."""
-    # the profiles hold the parts widened by WIDEN_MM: they may come that much nearer the
-    # sheet's edge (a part as long as the sheet inside its margin then touches the margin) and
-    # twice that much nearer each other than the parts themselves
-    m = rules.margin_mm - WIDEN_MM
+    m, length, width = _room(rules)
+    top_limit = m + width
+    # widened, two parts may come twice the widening nearer each other than the spacing
     s = rules.spacing_mm - 2.0 * WIDEN_MM + SLACK_MM
-    length = rules.length_mm - 2.0 * m
-    top_limit = rules.width_mm - m
     # the last column may be cut short by the sheet's end: a part placed there keeps its
     # length within the sheet's
     n_cols = int(math.ceil(length / column - 1e-9))
@@ -134,14 +154,12 @@ def fill_sheet(order: Sequence[str], shapes: dict[str, list[Profile]], rules: Sh
                 continue
             under = sliding_window_view(near, n)  # (places, n)
             dy = np.max(under - prof.lo, axis=1) + s
-            fits = (dy + prof.up.max() <= top_limit + 1e-9) & (starts[:len(dy)] + prof.length <= length + 1e-9)
+            fits = (dy + prof.top <= top_limit + 1e-9) & (starts[:len(dy)] + prof.length <= length + 1e-9)
             if not fits.any():
                 continue
             # the waste below the part: over the columns it stands in, its foot above the
             # skyline (never negative: it rests the spacing above it, or on the margin)
-            stands = np.isfinite(prof.lo)
-            below = np.correlate(floor, stands.astype(float), "valid")
-            gap = dy * stands.sum() + prof.lo[stands].sum() - below
+            gap = dy * prof.stands.sum() + prof.foot - np.correlate(floor, prof.stands, "valid")
             score = np.where(fits, column * (gap + dy), np.inf)
             i = int(np.argmin(score))
             if best is None or score[i] < best[0]:
