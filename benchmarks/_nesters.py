@@ -209,10 +209,6 @@ class _Search(SeedSearch):
         return sheets, capped
 
 
-def _search_seed(seed: int, search: _Search) -> tuple[list[list[dict]], bool]:
-    return search.search(seed)
-
-
 def unesting_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None, workers=None) -> Layout:
     """Parts nested with u-nesting's alns, one sheet at a time, then the emptiest sheets packed
     again into one sheet fewer where they can be.
@@ -233,7 +229,7 @@ def unesting_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None,
     _too_large(parts, rules)
     t0 = time.perf_counter()
     search = _Search(parts, rules, time.time() + rules.time_limit_s, progress)
-    sheets, capped = seeds_in_turn(search, list(range(rules.seed, rules.seed + _RESTARTS)), _search_seed, workers)
+    sheets, capped = seeds_in_turn(search, list(range(rules.seed, rules.seed + _RESTARTS)), workers)
     placements = tuple(Placement(str(pl["geometry_id"]), k, math.degrees(pl["rotation"][0]) if pl["rotation"] else 0.0,
                                  float(pl["position"][0]), float(pl["position"][1]))  # radians out, degrees in
                        for k, s in enumerate(sheets) for pl in s)

@@ -171,20 +171,19 @@ class _Drop(SeedSearch):
         return drop_sheets(self.shapes, self.area, self.rules, seed, self.deadline)
 
 
-def _drop_seed(seed: int, search: _Drop):
+def _search_seed(seed: int, search: SeedSearch):
     return search.search(seed)
 
 
-def seeds_in_turn(search, seeds: list[int], on_worker, workers=None, progress=None) -> tuple[list, bool]:
+def seeds_in_turn(search: SeedSearch, seeds: list[int], workers=None, progress=None) -> tuple[list, bool]:
     """(the sheets of the best of ``seeds``, whether a time limit cut a search short), fullest
-    sheet first, ``search`` being a :class:`SeedSearch`. The best has the fewest sheets, then the emptiest last sheet (the larger
+    sheet first. The best has the fewest sheets, then the emptiest last sheet (the larger
     offcut), then the earliest seed; the seeds are read in turn, stopping at the first that
     reaches ``fewest`` or at the deadline. With ``workers``, the seeds after the first are
-    searched on them by ``on_worker(seed, search)`` while the first is searched here: the
-    layout is the same as without them."""
+    searched on them while the first is searched here: the layout is the same as without them."""
     found = None
     if workers is not None and workers.n > 1 and len(seeds) > 1:
-        pending = workers.map_async(on_worker, seeds[1:], context=search)
+        pending = workers.map_async(_search_seed, seeds[1:], context=search)
         found = [search.search(seeds[0])] + pending.result()
     used, best, capped = search.used, None, False
     for k, seed in enumerate(seeds):
@@ -214,7 +213,7 @@ def drop_layout(parts: Sequence[FlatPart], rules: SheetRules, progress=None, wor
     _too_large(parts, rules)
     t0 = time.perf_counter()
     search = _Drop(parts, rules, time.time() + rules.time_limit_s)
-    best, capped = seeds_in_turn(search, list(range(rules.seed, rules.seed + RESTARTS)), _drop_seed, workers, progress)
+    best, capped = seeds_in_turn(search, list(range(rules.seed, rules.seed + RESTARTS)), workers, progress)
     placements = tuple(Placement(pid, k, angle, dx, dy) for k, s in enumerate(best) for pid, angle, dx, dy in s)
     name = "drop, sheet by sheet" + (" (cut short by time_limit_s)" if capped else "")
     return Layout(rules, placements, name, time.perf_counter() - t0, {p.id: p for p in parts})
