@@ -4,6 +4,7 @@ curve that go through OCC rather than through the fit that made it."""
 from __future__ import annotations
 
 import os
+import re
 import statistics
 import sys
 import time
@@ -36,6 +37,21 @@ def recording(name: str) -> Path:
     path = mocap_dir() / name
     if not path.is_file():
         sys.exit(f"benchmark needs {path} (set FABKERNEL_MOCAP_DIR)")
+    return path
+
+
+#: the shipped example every benchmark builds, or builds its windows from
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "climber.toml"
+
+
+def window_project(folder: Path, recording: Path, start: float, stop: float) -> Path:
+    """The example's project file pointed at ``start``..``stop`` s of ``recording``, every
+    other value as shipped, written into ``folder``; its path."""
+    text = EXAMPLE.read_text().replace('file = "sample"', f'file = "{recording}"')
+    text = re.sub(r"start_s = [0-9.]+", f"start_s = {start:g}", text)
+    text = re.sub(r"stop_s = [0-9.]+", f"stop_s = {stop:g}", text)
+    path = Path(folder) / f"{recording.stem}-{start:g}.toml"
+    path.write_text(text)
     return path
 
 

@@ -27,10 +27,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import shared_recordings
+from _common import EXAMPLE, shared_recordings, window_project
 
-ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "examples" / "climber.toml"
 COLD_TARGET_S = 60.0
 REBUILD_TARGET_S = 10.0
 WINDOW_RATIO_TARGET = 2.0
@@ -87,19 +85,9 @@ def window_projects(folder: Path) -> list[tuple[str, Path]]:
     sys.path.insert(0, str(Path(__file__).parent))
     from bench_curves_fit import WINDOW_S, hardest_windows
 
-    text = EXAMPLE.read_text()
-    decimate = int(re.search(r"^decimate = (\d+)", text, re.M).group(1))
-    out = []
-    for rec in shared_recordings() or ():
-        name = rec.name
-        for a, _ in hardest_windows(rec, decimate):
-            t = text.replace('file = "sample"', f'file = "{rec}"')
-            t = re.sub(r"start_s = [0-9.]+", f"start_s = {a:g}", t)
-            t = re.sub(r"stop_s = [0-9.]+", f"stop_s = {a + WINDOW_S:g}", t)
-            path = folder / f"{Path(name).stem}-{a:g}.toml"
-            path.write_text(t)
-            out.append((f"{Path(name).stem} {a:g}-{a + WINDOW_S:g} s", path))
-    return out
+    decimate = int(re.search(r"^decimate = (\d+)", EXAMPLE.read_text(), re.M).group(1))
+    return [(f"{rec.stem} {a:g}-{a + WINDOW_S:g} s", window_project(folder, rec, a, a + WINDOW_S))
+            for rec in shared_recordings() or () for a, _ in hardest_windows(rec, decimate)]
 
 
 def main() -> int:

@@ -17,7 +17,6 @@ Run: python benchmarks/bench_nesting.py [--iterations N] [--example-only]
 from __future__ import annotations
 
 import dataclasses
-import re
 import sys
 import tempfile
 import time
@@ -25,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from _common import mocap_dir  # noqa: E402
+from _common import EXAMPLE, mocap_dir, window_project  # noqa: E402
 from _nesters import spyrrow_layout, unesting_layout  # noqa: E402
 
 from fabkernel.designs import run  # noqa: E402
@@ -35,7 +34,6 @@ from fabkernel.drawings.sheets import sheet_rules  # noqa: E402
 from fabkernel.parallel import Workers  # noqa: E402
 from fabkernel.project import load_project  # noqa: E402
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "climber.toml"
 UTILISATION_TARGET = 1.15
 SECONDS_TARGET = 15.0
 
@@ -45,12 +43,7 @@ def _projects(folder: Path) -> list[tuple[str, Path]]:
     hdm = mocap_dir() / "HDM_mm_01-02_03_120.c3d"
     if "--example-only" in sys.argv or not hdm.is_file():
         return out
-    text = EXAMPLE.read_text().replace('file = "sample"', f'file = "{hdm}"')
-    text = re.sub(r"start_s = [0-9.]+", "start_s = 10.0", text)
-    text = re.sub(r"stop_s = [0-9.]+", "stop_s = 14.0", text)
-    path = folder / "hdm.toml"
-    path.write_text(text)
-    return out + [("HDM 10-14 s (the tests' second build)", path)]
+    return out + [("HDM 10-14 s (the tests' second build)", window_project(folder, hdm, 10.0, 14.0))]
 
 
 def main() -> int:
