@@ -98,13 +98,39 @@ def _reseat(pb: _Problem, sp: _Spline, u0: np.ndarray, r_min: float) -> np.ndarr
 def _nearest_in_window(S: np.ndarray, X: np.ndarray, start: np.ndarray, reach: int, lo: int, hi: int,
                        wrap: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """For each point X[i], the index of the nearest of the samples S[start[i] - reach ..
-    start[i] + reach] (clipped to [lo, hi], or wrapped round all of S) and its distance."""
-    cand = start[:, None] + np.arange(-reach, reach + 1)[None, :]
-    cand = np.mod(cand, len(S)) if wrap else np.clip(cand, lo, hi)
-    d2 = ((S[cand] - X[:, None, :]) ** 2).sum(axis=2)
-    rows = np.arange(len(X))
-    best = d2.argmin(axis=1)
-    return cand[rows, best], np.sqrt(d2[rows, best])
+    start[i] + reach] (clipped to [lo, hi], or wrapped round all of S) and its distance.
+
+    Exact, without measuring every sample of every window: the window is cut into blocks of
+    about sqrt(2 reach) samples; no sample of a block is nearer than its middle sample's
+    distance less half the block's length along S (the longest step between samples bounds
+    it), so only the blocks that can hold a sample nearer than the nearest middle are
+    measured sample by sample."""
+    n = 2 * reach + 1
+    m = max(int(np.sqrt(n)), 1)
+    nb = -(-n // m)
+    step = np.linalg.norm(np.diff(np.vstack([S, S[:1]]) if wrap else S, axis=0), axis=1)
+    slack = 0.5 * m * (step.max() if len(step) else 0.0) * (1.0 + 1e-9)
+
+    def index(o):  # window offsets -> sample indices, clipped or wrapped
+        c = start[:, None] - reach + o
+        return np.mod(c, len(S)) if wrap else np.clip(c, lo, hi)
+
+    mid = np.minimum(np.arange(nb) * m + m // 2, n - 1)
+    dm = np.linalg.norm(S[index(mid[None, :])] - X[:, None, :], axis=2)  # the blocks' middles
+    pi, pb = np.nonzero(dm - slack <= dm.min(axis=1, keepdims=True))  # the blocks that can hold the nearest
+    o = pb[:, None] * m + np.arange(m)[None, :]
+    valid = o < n
+    c = start[pi, None] - reach + np.minimum(o, n - 1)
+    c = np.mod(c, len(S)) if wrap else np.clip(c, lo, hi)
+    d2 = ((S[c] - X[pi, None, :]) ** 2).sum(axis=2)
+    d2[~valid] = np.inf
+    k = d2.argmin(axis=1)
+    rows = np.arange(len(pi))
+    best_c, best_d = c[rows, k], d2[rows, k]
+    # the nearest pair of each point: by distance, then the earliest in the window
+    order = np.lexsort((pb, best_d, pi))
+    first = order[np.r_[True, pi[order][1:] != pi[order][:-1]]]
+    return best_c[first], np.sqrt(best_d[first])
 
 
 def _rounded_problem(pb: _Problem, r_min: float, margin: float, tol: float) -> tuple[_Problem, np.ndarray, np.ndarray]:
