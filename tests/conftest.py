@@ -42,6 +42,17 @@ def _recording(name: str) -> Path:
     return path
 
 
+#: Fixtures whose tests read the example's one build: they run in one test process, so that
+#: the example is built once per test run however many processes run the tests (xdist).
+EXAMPLE_FIXTURES = frozenset({"example_cache", "example_built"})
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if EXAMPLE_FIXTURES & set(item.fixturenames):
+            item.add_marker(pytest.mark.xdist_group("example"))
+
+
 @pytest.fixture(scope="session")
 def workers():
     """The test session's worker processes (FABKERNEL_WORKERS, else every core), started once
