@@ -1,0 +1,252 @@
+"""The bowl's concrete: the shell (transition and flat bottom, one solid) and the deck round the lip.
+
+The shell is made frame by frame (:mod:`fabkernel.forms.transition`): in each frame a closed
+profile, the riding arc of radius r from the lip down to its foot, straight down by the
+thickness, the concentric arc of radius r + t back up to the lip's height (the shell's back,
+the riding arc offset by t), and across the top of the wall to the lip. The profiles are
+lofted round the lip into a ring, and the flat bottom, bounded by the ring's own edge at the
+arcs' feet, is the slab under it; the two are fused into one solid.
+
+Between two frames the loft is an interpolation, not the exact arc: :func:`concrete_shell`
+measures how far the riding face strays from the exact arcs half way between the frames, and
+halves the frame spacing until that is within ``loft_tol``.
+
+The deck is a planar slab round the top of the wall, ``width`` wide and ``depth`` deep, its
+outer top edge rounded (EN 14974: accessible edges chamfered or rounded at least 3 mm; OCC's
+chamfer refuses the deck's smooth free-form edge, its fillet does not).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import GeometryError, InputError
+from ..forms.transition import Frames, frames_at, lip_edge, transition_frames
+
+__all__ = ["ShellSolid", "concrete_shell", "deck_slab", "loft_deviation"]
+
+#: Frame spacing is halved at most this many times while the loft strays beyond its tolerance.
+LOFT_REFINEMENTS = 4
+#: Angles (share of the quarter turn) at which the loft is measured between frames.
+LOFT_CHECK_SHARES = (0.125, 0.375, 0.625, 0.875)
+#: The smallest round of an accessible concrete edge (mm, EN 14974 as the thesis quotes it).
+MIN_EDGE_ROUND_MM = 3.0
+#: The deck's outer edge: the wall's back sampled this many times, offset in plan, and fitted
+#: through points this far apart within this tolerance (mm).
+DECK_EDGE_SAMPLES = 720
+DECK_EDGE_STEP_MM = 50.0
+DECK_EDGE_TOL_MM = 1.0
+
+
+@dataclass(frozen=True)
+class ShellSolid:
+    """The shell as one solid, its frames, and the loft's largest distance from the exact
+    arcs half way between frames (mm)."""
+
+    solid: object
+    frames: Frames
+    loft_deviation_mm: float
+    riding_face: object  #: the lofted riding face (the transition), for measuring
+
+
+def _v(p):
+    from build123d import Vector
+
+    return Vector(*map(float, p))
+
+
+def _profile(fr: Frames, i: int, t: float):
+    from build123d import Edge, Wire
+
+    r, z = fr.radius, np.array([0.0, 0.0, 1.0])
+    L, n, C = fr.points[i], fr.inward[i], fr.spine[i]
+    mid = np.array([np.pi / 4])
+    return Wire([
+        Edge.make_three_point_arc(_v(L), _v(fr.arc(i, mid)[0]), _v(C - r * z)),
+        Edge.make_line(_v(C - r * z), _v(C - (r + t) * z)),
+        Edge.make_three_point_arc(_v(C - (r + t) * z), _v(fr.arc(i, mid, r + t)[0]), _v(L - t * n)),
+        Edge.make_line(_v(L - t * n), _v(L)),
+    ])
+
+
+def _ring(fr: Frames, t: float):
+    from build123d import Solid
+    from OCP.BRepOffsetAPI import BRepOffsetAPI_ThruSections
+
+    loft = BRepOffsetAPI_ThruSections(True, False, 1e-6)
+    for i in list(range(len(fr.s))) + [0]:  # the first profile again: the loft closes on itself
+        loft.AddWire(_profile(fr, i, t).wrapped)
+    loft.Build()
+    if not loft.IsDone():
+        raise GeometryError("bowl shell: OpenCascade could not loft the transition's profiles round the lip")
+    return Solid(loft.Shape())
+
+
+def _riding_face(ring, fr: Frames):
+    """The ring's face through the riding arcs: the one that holds the lip and the feet."""
+    top, foot = fr.points[0], fr.feet[0]
+    best = None
+    for f in ring.faces():
+        if f.geom_type.name != "BSPLINE":
+            continue
+        d = f.distance_to(_v(top)) + f.distance_to(_v(foot)) + f.distance_to(_v(fr.arc(0, np.array([np.pi / 4]))[0]))
+        if best is None or d < best[0]:
+            best = (d, f)
+    if best is None or best[0] > 1e-3:
+        raise GeometryError("bowl shell: the lofted ring has no face through the riding arcs")
+    return best[1]
+
+
+def loft_deviation(face, lip, fr: Frames) -> np.ndarray:
+    """Per interval between two frames, the largest distance (mm) from the exact riding arc
+    half way between them to the lofted ``face`` (OCC's projection onto its surface)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    edge = lip_edge(lip)
+    length = float(edge.length)
+    s = np.r_[fr.s, length]
+    P, _, N = frames_at(edge, 0.5 * (s[:-1] + s[1:]) / length, fr.sign)
+    surf = BRep_Tool.Surface_s(face.wrapped)
+    theta = np.asarray(LOFT_CHECK_SHARES) * np.pi / 2
+    out = np.zeros(len(P))
+    for k, (p, n) in enumerate(zip(P, N)):
+        c = p + fr.radius * n
+        for th in theta:
+            q = c - fr.radius * (np.cos(th) * n + np.sin(th) * np.array([0.0, 0.0, 1.0]))
+            proj = GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, q)), surf)
+            out[k] = max(out[k], proj.LowerDistance() if proj.NbPoints() else np.inf)
+    return out
+
+
+def _refined(lip, fr: Frames, over: np.ndarray) -> Frames:
+    """``fr`` with a frame half way through every interval of ``over``."""
+    edge = lip_edge(lip)
+    length = float(edge.length)
+    s = np.r_[fr.s, length]
+    s_new = np.sort(np.r_[fr.s, 0.5 * (s[:-1] + s[1:])[over]])
+    P, T, N = frames_at(edge, s_new / length, fr.sign)
+    return Frames(s_new, P, T, N, fr.radius, fr.level, fr.sign)
+
+
+def concrete_shell(lip, *, radius: float, thickness: float, spacing: float, loft_tol: float) -> ShellSolid:
+    """The transition and the flat bottom of the bowl under ``lip`` as one concrete solid of
+    ``thickness`` (mm), the riding arcs of ``radius``, frames ``spacing`` apart and more
+    between them wherever the loft strays farther than ``loft_tol`` from the exact arcs.
+
+    The solid's boundary: the lofted riding face, the wall's back and its top band, the flat
+    bottom inside the arcs' feet and the underside a thickness below; sewn, no boolean."""
+    from build123d import Face, Solid, Wire
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid, BRepBuilderAPI_Sewing
+    from OCP.ShapeFix import ShapeFix_Solid
+    from OCP.TopAbs import TopAbs_SHELL
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    if not np.isfinite(thickness) or thickness <= 0:
+        raise InputError(f"bowl shell thickness {thickness!r}: give a positive thickness in mm")
+    if not np.isfinite(loft_tol) or loft_tol <= 0:
+        raise InputError(f"bowl loft tolerance {loft_tol!r}: give a positive distance in mm")
+    fr = transition_frames(lip, radius, spacing)
+    for _ in range(LOFT_REFINEMENTS + 1):
+        ring = _ring(fr, thickness)
+        face = _riding_face(ring, fr)
+        dev = loft_deviation(face, lip, fr)
+        if dev.max() <= loft_tol:
+            break
+        fr = _refined(lip, fr, dev > loft_tol)
+    else:
+        raise GeometryError(f"bowl shell: the loft strays {dev.max():.1f} mm from the exact arcs with {len(fr.s)} "
+                            f"frames (tolerance {loft_tol:g} mm): the lip turns too sharply for the transition")
+    fz = fr.level - radius
+
+    def level_edges(z):
+        return [e for e in ring.edges() if abs(e.start_point().Z - z) < 1e-6 and abs(e.end_point().Z - z) < 1e-6
+                and abs(e.center().Z - z) < 1e-6]
+
+    feet, under = level_edges(fz), level_edges(fz - thickness)
+    # the ring's face between those two edges (straight down from the feet) gives way to the
+    # flat bottom and its underside
+    inner = [f for f in ring.faces() if abs(f.bounding_box().max.Z - fz) < 1e-6
+             and abs(f.bounding_box().min.Z - (fz - thickness)) < 1e-6]
+    if len(feet) != 1 or len(under) != 1 or len(inner) != 1:
+        raise GeometryError("bowl shell: the lofted ring has no single edge at the arcs' feet to bound the flat bottom")
+    sew = BRepBuilderAPI_Sewing(1e-6)
+    for f in ring.faces():
+        if not f.wrapped.IsSame(inner[0].wrapped):
+            sew.Add(f.wrapped)
+    sew.Add(Face(Wire(feet)).wrapped)
+    sew.Add(Face(Wire(under)).wrapped)
+    sew.Perform()
+    exp = TopExp_Explorer(sew.SewedShape(), TopAbs_SHELL)
+    if not exp.More():
+        raise GeometryError("bowl shell: the transition and the flat bottom do not close into one shell")
+    fix = ShapeFix_Solid(BRepBuilderAPI_MakeSolid(TopoDS.Shell_s(exp.Current())).Solid())
+    fix.Perform()
+    solid = Solid(fix.Solid())
+    if not solid.is_valid or solid.volume <= 0:
+        raise GeometryError("bowl shell: the transition and the flat bottom do not make one valid solid")
+    return ShellSolid(solid, fr, float(dev.max()), face)
+
+
+def _flat_faces_at(shape, z: float):
+    return [f for f in shape.faces()
+            if abs(f.bounding_box().min.Z - z) < 1e-6 and abs(f.bounding_box().max.Z - z) < 1e-6]
+
+
+def _outer_wire(face):
+    from build123d import Face
+
+    return max(face.wires(), key=lambda w: Face(w).area)
+
+
+def deck_slab(shell: ShellSolid, *, width: float, depth: float, edge_round: float):
+    """The deck: a planar slab from the shell's back at the lip's height, ``width`` out,
+    ``depth`` deep, its top at the lip; its outer top edge rounded to ``edge_round`` mm."""
+    from build123d import Face, Solid, Vector, Wire
+
+    for name, v in (("width", width), ("depth", depth)):
+        if not np.isfinite(v) or v <= 0:
+            raise InputError(f"bowl deck {name} {v!r}: give a positive length in mm")
+    if not np.isfinite(edge_round) or edge_round < MIN_EDGE_ROUND_MM:
+        raise InputError(f"bowl deck edge round {edge_round!r} mm: EN 14974 asks at least {MIN_EDGE_ROUND_MM:g} mm "
+                         "on accessible edges")
+    if edge_round >= min(depth, width):
+        raise InputError(f"bowl deck edge round {edge_round:g} mm: give less than the deck's depth {depth:g} mm "
+                         f"and width {width:g} mm")
+    z0 = shell.frames.level
+    top = _flat_faces_at(shell.solid, z0)
+    if len(top) != 1:
+        raise GeometryError(f"bowl deck: the shell has {len(top)} flat faces at the lip's height, not the one wall top")
+    # the wall top is a band between the lip and the shell's back (its two closed edges; the
+    # loft's seam joins them): the back is the one round the larger area
+    loops = [e for e in top[0].edges() if (e.start_point() - e.end_point()).length < 1e-6 and e.length > 1.0]
+    if len(loops) != 2:
+        raise GeometryError(f"bowl deck: the wall top has {len(loops)} closed edges, not the lip and the shell's back")
+    back = max((Wire([e]) for e in loops), key=lambda w: Face(w).area)
+    # the deck's outer edge: the back offset by the width in plan (round where the back turns
+    # away from the bowl tighter than the width), as one smooth periodic curve within
+    # DECK_EDGE_TOL_MM of that offset
+    from shapely.geometry import Polygon
+
+    from ..curves.fit import fit
+
+    samples = np.array([tuple(back.position_at(f)) for f in np.linspace(0.0, 1.0, DECK_EDGE_SAMPLES, endpoint=False)])
+    ring = Polygon(samples[:, :2]).buffer(float(width), quad_segs=32).exterior
+    ring = ring.segmentize(DECK_EDGE_STEP_MM)
+    Q = np.column_stack([np.asarray(ring.coords)[:-1], np.full(len(ring.coords) - 1, z0)])
+    outer = Wire([fit(Q, tol=DECK_EDGE_TOL_MM, periodic=True, name="deck edge").edge])
+    down = Vector(0.0, 0.0, -float(depth))
+    slab = Solid.extrude(Face(outer), down).cut(Solid.extrude(Face(back), down))
+    slab = slab.solids()[0] if len(slab.solids()) == 1 else None
+    if slab is None:
+        raise GeometryError("bowl deck: the slab round the wall did not come out as one solid")
+    deck_top = max(_flat_faces_at(slab, z0), key=lambda f: f.area)
+    rim = _outer_wire(deck_top).edges()
+    slab = slab.fillet(float(edge_round), rim)
+    if not slab.is_valid:
+        raise GeometryError("bowl deck: the slab with its rounded edge is not a valid solid")
+    return slab
