@@ -171,3 +171,9 @@ def test_the_bundled_recordings_lip_makes_a_shell_and_a_deck():
         assert s.is_valid and len(s.solids()) == 1 and round_trips(s, rel=1e-4, eps=None)
     common = shell.solid.intersect(deck)
     assert common is None or _volume(common) < 1.0
+    # and the coping along it: roll-bent pieces within the stock length, each a valid tube
+    from fabkernel.parts.coping import make_coping
+
+    coping = make_coping(curve, section="60.3x4.0", forward=7.0, upward=15.0, roll_r_min=RADIUS, tol=1.0)
+    assert coping.chain.min_radius >= RADIUS and max(p.length for p in coping.pieces) <= 12000.0
+    assert all(s.is_valid for s in coping.solids)
