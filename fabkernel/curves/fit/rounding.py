@@ -111,17 +111,16 @@ def _nearest_in_window(S: np.ndarray, X: np.ndarray, start: np.ndarray, reach: i
     step = np.linalg.norm(np.diff(np.vstack([S, S[:1]]) if wrap else S, axis=0), axis=1)
     slack = 0.5 * m * (step.max() if len(step) else 0.0) * (1.0 + 1e-9)
 
-    def index(o):  # window offsets -> sample indices, clipped or wrapped
-        c = start[:, None] - reach + o
+    def index(first, o):  # window offsets from the windows' starts -> sample indices, clipped or wrapped
+        c = first[:, None] - reach + o
         return np.mod(c, len(S)) if wrap else np.clip(c, lo, hi)
 
     mid = np.minimum(np.arange(nb) * m + m // 2, n - 1)
-    dm = np.linalg.norm(S[index(mid[None, :])] - X[:, None, :], axis=2)  # the blocks' middles
+    dm = np.linalg.norm(S[index(start, mid[None, :])] - X[:, None, :], axis=2)  # the blocks' middles
     pi, pb = np.nonzero(dm - slack <= dm.min(axis=1, keepdims=True))  # the blocks that can hold the nearest
     o = pb[:, None] * m + np.arange(m)[None, :]
     valid = o < n
-    c = start[pi, None] - reach + np.minimum(o, n - 1)
-    c = np.mod(c, len(S)) if wrap else np.clip(c, lo, hi)
+    c = index(start[pi], np.minimum(o, n - 1))
     d2 = ((S[c] - X[pi, None, :]) ** 2).sum(axis=2)
     d2[~valid] = np.inf
     k = d2.argmin(axis=1)
