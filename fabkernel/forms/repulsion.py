@@ -163,9 +163,13 @@ def plan_distances(points_xy: np.ndarray, curves: Sequence[np.ndarray], reach: f
     """For each plan point, every segment of ``curves`` within plan distance ``reach`` (or,
     ``nearest``, only those that can be the nearest): (point index, distance, z of the nearest
     place on the segment), as flat arrays."""
+    return _segment_distances(points_xy, *_segments(curves), reach, nearest)
+
+
+def _segment_distances(points_xy, a, b, reach: float, nearest: bool):
+    """:func:`plan_distances` to the segments ``a[i]`` -> ``b[i]``."""
     from scipy.spatial import cKDTree
 
-    a, b = _segments(curves)
     mid = 0.5 * (a[:, :2] + b[:, :2])
     half = float(0.5 * np.linalg.norm(b[:, :2] - a[:, :2], axis=1).max())
     tree = cKDTree(mid)
@@ -196,7 +200,7 @@ def repulsion_grid(curves: Sequence[np.ndarray], params: Repulsion) -> Repulsion
     X, Y = np.meshgrid(x, y, indexing="ij")
     xy = np.column_stack([X.ravel(), Y.ravel()])
     # with an even depth the move falls with the distance alone: the nearest place decides
-    pi, dist, fz = plan_distances(xy, curves, params.width, nearest=params.follow_height == 0)
+    pi, dist, fz = _segment_distances(xy, a, b, params.width, params.follow_height == 0)
     zlo, zhi = float(allp[:, 2].min()), float(allp[:, 2].max())
     gain = np.ones_like(fz)
     if params.follow_height > 0 and zhi > zlo:

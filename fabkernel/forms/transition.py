@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import GeometryError, InputError
 
-__all__ = ["Frames", "frames_at", "lip_edge", "transition_frames"]
+__all__ = ["Frames", "frames_at", "lip_edge", "loop_frames", "transition_frames"]
 
 #: The lip must lie in one horizontal plane to within this (mm).
 LIP_PLANE_TOL_MM = 1e-6
@@ -68,11 +68,6 @@ def lip_edge(lip):
     return lip.edge if hasattr(lip, "report") else lip
 
 
-def _plan_orientation(P: np.ndarray) -> float:
-    x, y = P[:, 0], P[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-
-
 def transition_frames(lip, radius: float, spacing: float) -> Frames:
     """Frames about ``spacing`` mm apart along ``lip`` (a closed build123d Edge or a
     DesignCurve, in one horizontal plane), for arcs of ``radius``; GeometryError where the
@@ -89,13 +84,11 @@ def transition_frames(lip, radius: float, spacing: float) -> Frames:
     n = max(int(np.ceil(length / spacing)), 8)
     m = n * CURVATURE_SAMPLES_PER_FRAME
     fr = np.arange(m) / m
-    P = np.array([tuple(edge.position_at(f)) for f in fr])
+    P, T, N, sign = loop_frames(edge, fr)
     if np.ptp(P[:, 2]) > LIP_PLANE_TOL_MM:
         raise InputError(f"the lip rises and falls by {np.ptp(P[:, 2]):.3g} mm; a bowl's lip lies in one horizontal plane")
     if np.linalg.norm(P[0] - np.array(tuple(edge.position_at(1.0)))) > 1e-6:
         raise InputError("the lip is not a closed curve")
-    sign = 1.0 if _plan_orientation(P) > 0 else -1.0  # counter-clockwise: the inside is on the left
-    P, T, N = frames_at(edge, fr, sign)
     # the plan curvature towards the inside, from OCC's own curvature of the edge
     k_in = np.array([_curvature_towards(edge, f, nn) for f, nn in zip(fr, N)])
     worst = int(np.argmax(k_in))
@@ -128,9 +121,20 @@ def frames_at(edge, fractions: np.ndarray, sign: float) -> tuple[np.ndarray, np.
     P = np.array([tuple(edge.position_at(f)) for f in fractions])
     T = np.array([tuple(edge.tangent_at(f)) for f in fractions])
     T[:, 2] = 0.0
-    T /= np.linalg.norm(T, axis=1, keepdims=True)
+    n = np.linalg.norm(T, axis=1, keepdims=True)
+    T /= np.where(n > 0, n, 1.0)  # (a lip standing upright has none in places: refused by the caller)
     N = sign * np.column_stack([-T[:, 1], T[:, 0], np.zeros(len(T))])
     return P, T, N
+
+
+def loop_frames(edge, fractions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """:func:`frames_at` at ``fractions`` going once round the closed ``edge``, with the sense
+    read off those same points (+1 counter-clockwise in plan: the inside on the left):
+    (points, tangents, inward normals, sense)."""
+    P, T, N = frames_at(edge, fractions, 1.0)
+    x, y = P[:, 0], P[:, 1]
+    sign = 1.0 if np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) > 0 else -1.0
+    return P, T, sign * N, sign
 
 
 def _curvature_towards(edge, f: float, inward: np.ndarray) -> float:

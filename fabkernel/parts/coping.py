@@ -24,7 +24,7 @@ import numpy as np
 
 from .. import tables
 from ..errors import InputError
-from ..forms.transition import frames_at, lip_edge
+from ..forms.transition import lip_edge, loop_frames
 
 __all__ = ["Coping", "make_coping", "rebuild_axis", "roll_table", "split_chain"]
 
@@ -113,11 +113,7 @@ def coping_axis(lip, od: float, forward: float, upward: float) -> np.ndarray:
     ``forward`` over the riding surface, its top ``upward`` over the deck)."""
     edge = lip_edge(lip)
     n = max(int(math.ceil(float(edge.length) / AXIS_STEP_MM)), 16)
-    f = np.arange(n) / n
-    P = np.array([tuple(edge.position_at(x)) for x in f])
-    x, y = P[:, 0], P[:, 1]
-    sign = 1.0 if np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) > 0 else -1.0
-    P, _, N = frames_at(edge, f, sign)
+    P, _, N, _ = loop_frames(edge, np.arange(n) / n)
     A = P + (forward - od / 2.0) * N + np.array([0.0, 0.0, upward - od / 2.0])
     return np.vstack([A, A[:1]])
 

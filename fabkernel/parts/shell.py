@@ -48,7 +48,6 @@ class ShellSolid:
     solid: object
     frames: Frames
     loft_deviation_mm: float
-    riding_face: object  #: the lofted riding face (the transition), for measuring
 
 
 def _v(p):
@@ -189,7 +188,7 @@ def concrete_shell(lip, *, radius: float, thickness: float, spacing: float, loft
     solid = Solid(fix.Solid())
     if not solid.is_valid or solid.volume <= 0:
         raise GeometryError("bowl shell: the transition and the flat bottom do not make one valid solid")
-    return ShellSolid(solid, fr, float(dev.max()), face)
+    return ShellSolid(solid, fr, float(dev.max()))
 
 
 def _flat_faces_at(shape, z: float):
