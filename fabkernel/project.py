@@ -102,9 +102,14 @@ def _motion(i: int, m: Any, fail) -> MotionSpec:
     return MotionSpec(**values, labels=dict(labels))
 
 
-def _path(p: Any, fail) -> PathSpec:
+def _path(p: Any, fail, where: str = "[path] ") -> PathSpec:
+    if where != "[path] ":  # one of several: each problem names which
+        outer = fail
+
+        def fail(problem: str):
+            outer(problem.replace("[path] ", where, 1))
     if not isinstance(p, dict) or "points" not in p:
-        fail("needs a [path] with points = [[x, y], ...] in mm")
+        fail(f"needs a {where.strip()} with points = [[x, y], ...] in mm")
     pts = p["points"]
     if not isinstance(pts, list) or len(pts) < 2:
         fail(f"[path] points needs at least 2 points [x, y] in mm, got {len(pts) if isinstance(pts, list) else pts!r}")
@@ -162,7 +167,24 @@ def project_from_dict(data: Mapping[str, Any], path: Path | None = None) -> Proj
     if not isinstance(motions_raw, list) or (d.uses_motion and not motions_raw):
         fail("needs at least one [[motion]] with a file")
     motions = tuple(_motion(i, m, fail) for i, m in enumerate(motions_raw, 1))
-    path_spec = _path(data.get("path"), fail) if "path" in data or d.uses_motion else None
+    raw_paths = data.get("path")
+    if isinstance(raw_paths, list):  # [[path]]: several paths, each motion names its own
+        if not raw_paths:
+            fail("[[path]] is empty; give at least one path with points = [[x, y], ...] in mm")
+        paths = tuple(_path(p, fail, f"[[path]] #{k} ") for k, p in enumerate(raw_paths, 1))
+    else:
+        paths = (_path(raw_paths, fail),) if "path" in data or d.uses_motion else ()
+    for i, m in enumerate(motions, 1):
+        if not 1 <= m.path <= max(len(paths), 1):
+            fail(f"[[motion]] #{i} path = {m.path} names no path: the project has {len(paths)} "
+                 f"(number them from 1 in the file's order)")
+    for k in range(2, len(paths) + 1):
+        if not any(m.path == k for m in motions):
+            fail(f"[[path]] #{k} carries no movement: give a [[motion]] path = {k}, or remove the path")
+    if len(paths) > d.max_paths:
+        fail(f"design {name!r} takes {d.max_paths} path{'s' if d.max_paths > 1 else ''}, the project gives "
+             f"{len(paths)}")
+    path_spec = paths[0] if paths else None
     common = {k: cls(**_section(cls, data.get(k, {}), k, fail)) for k, cls in COMMON_SECTIONS.items()}
     sections = {}
     for key, cls in own.items():
@@ -172,7 +194,7 @@ def project_from_dict(data: Mapping[str, Any], path: Path | None = None) -> Proj
         if missing:
             fail(f"[{key}] needs {', '.join(missing)}")
         sections[key] = cls(**values)
-    project = Project(path, title, motions, path_spec, design=name, sections=sections, **common)
+    project = Project(path, title, motions, path_spec, design=name, sections=sections, paths=paths, **common)
     for problem in (d.validate(project) if d.validate else ()):
         fail(problem)
     return project

@@ -272,12 +272,12 @@ def test_real_r_min_is_local_against_global_smoothing(recordings, workers):
     """Rounding only where the movement turns too tight keeps most of it: the pooled p95
     deviation is a fraction of what one smoothing weight for the whole curve needs (the
     benchmark asks <= 0.25 over all 82 curves; a local smoothing penalty reached 0.8-0.9)."""
-    from fabkernel.designs.stages import _fit_job
+    from fabkernel.designs.stages import fit_job
 
     glob = load_benchmark("bench_curves_fit").global_smoothing  # one weight for the whole curve
     data = recordings["85_02.c3d"]
     labels = ["LFRM", "RELB", "RFHD"]
-    fits = workers.map_async(_fit_job, [(label, data[label], 1.0, R_MIN) for label in labels])  # on the workers
+    fits = workers.map_async(fit_job, [(label, data[label], 1.0, R_MIN) for label in labels])  # on the workers
     base = [glob(data[label], R_MIN)[0] for label in labels]  # meanwhile here
     ours = []
     for label, c in zip(labels, fits.result()):
@@ -385,11 +385,11 @@ def test_real_rounded_curve_is_the_nearest_r_min_allows(recordings, label, worke
     fifth of tol), and the smaller tol gives the nearer curve on the whole."""
     from fabkernel.curves._bspline import _to_edge
     from fabkernel.curves.fit import _fit_rounded, _Problem
-    from fabkernel.designs.stages import _fit_job
+    from fabkernel.designs.stages import fit_job
 
     P = recordings["85_02.c3d"][label]
     tols = (5.0, 25.0)
-    fits = workers.map_async(_fit_job, [(label, P, tol, 350.0) for tol in tols])  # while the rest is measured here
+    fits = workers.map_async(fit_job, [(label, P, tol, 350.0) for tol in tols])  # while the rest is measured here
     walker, _ = _fit_rounded(_Problem(np.asarray(P, float), 3, False, 5.0), 350.0, label)
     d_walk = occ_deviation(_to_edge(walker, label), P, 5.0)
     floor = _nearest_deviation(P, 350.0)
@@ -414,11 +414,11 @@ def test_a_smaller_tol_never_gives_a_farther_or_calmer_curve(recordings, workers
     curve is found at all: every rung of the ladder turns more than the nearest curve, so
     every tol gives the nearest curve; the knob acting is held by
     test_tol_decides_how_calm_a_rounded_curve_is and bench_curves_tol.)"""
-    from fabkernel.designs.stages import _fit_job
+    from fabkernel.designs.stages import fit_job
 
     P = np.asarray(recordings["HDM_mm_01-02_03_120.c3d"]["LELB"], float)[:300]
     tols = (2.0, 5.0, 10.0, 25.0)
-    fits = workers.map_async(_fit_job, [(f"LELB {tol:g}", P, tol, 350.0) for tol in tols])  # the fits on the workers
+    fits = workers.map_async(fit_job, [(f"LELB {tol:g}", P, tol, 350.0) for tol in tols])  # the fits on the workers
     floor = _nearest_deviation(P, 350.0)
     seen = []
     for tol, c in zip(tols, fits.result()):

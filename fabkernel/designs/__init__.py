@@ -98,6 +98,8 @@ class Design:
     validate: Callable[[Project], list[str]] | None = None
     #: whether the project file must give recordings ([[motion]]) and a [path]
     uses_motion: bool = True
+    #: how many paths ([[path]]) its project may give, each carrying its own movements
+    max_paths: int = 1
     #: checks run on every build (``check(build) -> list[Finding]``, see :mod:`fabkernel.checks`)
     checks: tuple[Callable[[Build], list[Finding]], ...] = ()
     summary: str = ""

@@ -28,9 +28,11 @@ class MotionSpec:
     stop_s: float | None = None
     mirror: bool = False
     labels: Mapping[str, str] = field(default_factory=dict)
+    #: which of the project's paths carries it (1 = the first [[path]])
+    path: int = 1
 
     def __hash__(self) -> int:
-        return hash((self.file, self.start_s, self.stop_s, self.mirror, tuple(sorted(self.labels.items()))))
+        return hash((self.file, self.start_s, self.stop_s, self.mirror, tuple(sorted(self.labels.items())), self.path))
 
 
 @dataclass(frozen=True)
@@ -82,13 +84,21 @@ class Project(FrozenMappings):
     design: str = "climber"
     #: the design's own sections, by name (each a frozen dataclass the design declares)
     sections: Mapping[str, Any] = field(default_factory=dict)
+    #: every path, in the file's order (path_spec is the first); each motion names its own
+    paths: tuple[PathSpec, ...] = ()
 
     # the design's sections read as attributes: project.structure
     _frozen = ("sections",)
     _read_through = "sections"
 
     def __post_init__(self):
+        if not self.paths and self.path_spec is not None:
+            object.__setattr__(self, "paths", (self.path_spec,))
         self._freeze()
+
+    def motions_on(self, k: int) -> tuple[MotionSpec, ...]:
+        """The motions path ``k`` (1-based) carries, in the file's order."""
+        return tuple(m for m in self.motions if m.path == k)
 
     def section(self, name: str):
         """The design's section ``name``, or InputError naming the sections there are."""
@@ -104,6 +114,11 @@ class Project(FrozenMappings):
             if key not in sections:
                 raise InputError(f"project has no field or section {key!r}")
             sections[key] = changes.pop(key)
+        if "path_spec" in changes and "paths" not in changes:  # the first path replaced, the others kept
+            first = changes["path_spec"]
+            changes["paths"] = ((first,) if first is not None else ()) + self.paths[1:]
+        elif "paths" in changes and "path_spec" not in changes:
+            changes["path_spec"] = changes["paths"][0] if changes["paths"] else None
         return dataclasses.replace(self, sections=sections, **changes)
 
     def recording(self, spec: MotionSpec) -> Path:

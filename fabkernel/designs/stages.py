@@ -63,21 +63,27 @@ class BuildCache:
 
 @dataclass(frozen=True, eq=False)
 class MotionStage:
+    #: the first path's movements (the one path of a single-path design)
     choreography: Choreography
     #: per design marker, the largest distance the low-pass filter moved it (mm), over all movements
     filter_mm: dict[str, float]
     recordings: tuple[str, ...]
+    #: every path's, in the project's order (the first is ``choreography``)
+    choreographies: tuple[Choreography, ...] = ()
+
+    def __post_init__(self):
+        if not self.choreographies:
+            object.__setattr__(self, "choreographies", (self.choreography,))
 
 
 def motion_key(project: Project) -> Hashable:
-    return ("motion", tuple((m.file, m.start_s, m.stop_s, m.mirror, tuple(sorted(m.labels.items())))
+    return ("motion", tuple((m.file, m.start_s, m.stop_s, m.mirror, tuple(sorted(m.labels.items())), m.path)
                             for m in project.motions),
-            project.clean, project.path_spec, project.curves.tol_mm, str(project.path))
+            project.clean, project.paths, project.curves.tol_mm, str(project.path))
 
 
 def motion_stage(project: Project) -> MotionStage:
-    """Load, select, clean, mirror, scale every movement; place them along the path."""
-    motions = []
+    """Load, select, clean, mirror, scale every movement; place each path's movements along it."""
     filter_mm: dict[str, float] = {}
     tol = project.curves.tol_mm
     spec = project.clean
@@ -88,6 +94,7 @@ def motion_stage(project: Project) -> MotionStage:
         decimate=spec.decimate,
     )
     names = []
+    placed_on: list[list] = [[] for _ in project.paths]
     for m in project.motions:
         path = project.recording(m)
         if not path.is_file():
@@ -101,20 +108,21 @@ def motion_stage(project: Project) -> MotionStage:
         placed = cleaned.motion
         if m.mirror:
             placed = mirror(placed)
-        placed = scale(placed, project.path_spec.scale)
-        motions.append(placed)
+        placed = scale(placed, project.paths[m.path - 1].scale)
+        placed_on[m.path - 1].append(placed)
         names.append(path.name)
-    p = project.path_spec
-    ground = GroundPath.through(p.points, closed=p.closed)
-    ch = choreograph(motions, ground, gap=p.gap_mm, mode=p.mode, timing=p.timing)  # type: ignore[arg-type]
-    return MotionStage(ch, filter_mm, tuple(names))
+    chs = []
+    for p, motions in zip(project.paths, placed_on):
+        ground = GroundPath.through(p.points, closed=p.closed)
+        chs.append(choreograph(motions, ground, gap=p.gap_mm, mode=p.mode, timing=p.timing))  # type: ignore[arg-type]
+    return MotionStage(chs[0], filter_mm, tuple(names), tuple(chs))
 
 
 def curve_key(project: Project) -> Hashable:
     return ("curves", motion_key(project), project.curves.tol_mm, project.curves.r_min_mm)
 
 
-def _fit_job(job):
+def fit_job(job):
     """``(name, points, tol, r_min)`` -> the DesignCurve; runs on a worker process."""
     name, points, tol, r_min = job
     try:
@@ -145,6 +153,6 @@ def curve_stage(project: Project, motion: MotionStage, workers=None) -> dict[str
             name = label if len(runs) == 1 else f"{label}-{k}"
             jobs.append((name, run.points, budget, project.curves.r_min_mm))
     order = sorted(range(len(jobs)), key=lambda i: -len(jobs[i][1]))
-    fitted = workers.map(_fit_job, [jobs[i] for i in order]) if workers is not None else [_fit_job(jobs[i]) for i in order]
+    fitted = workers.map(fit_job, [jobs[i] for i in order]) if workers is not None else [fit_job(jobs[i]) for i in order]
     by_name = {jobs[i][0]: dc for i, dc in zip(order, fitted)}
     return {job[0]: by_name[job[0]] for job in jobs}
