@@ -343,4 +343,5 @@ def lip_curve(lip: Loop, *, tol: float, r_min: float | None, name: str = "lip"):
     n = max(int(np.ceil(s[-1] / LIP_POINT_SPACING_MM)), 8)
     at = np.linspace(0.0, s[-1], n, endpoint=False)
     Q = np.column_stack([np.interp(at, s, np.r_[P[:, i], P[0, i]]) for i in range(3)])
-    return fit(Q, tol=tol, r_min=r_min, periodic=True, name=name)
+    # the loop lies on the slice's level: so does its curve, exactly
+    return fit(Q, tol=tol, r_min=r_min, periodic=True, name=name).on_level(float(P[0, 2]))

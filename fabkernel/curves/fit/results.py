@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -116,3 +117,20 @@ class DesignCurve:
             raise InputError(f"translated: offset {offset!r} must be three finite numbers of mm")
         sp = self._spline.with_poles(self._spline.P + v)
         return DesignCurve(_to_edge(sp, self.report.name), self.report, sp)
+
+    def on_level(self, z: float) -> "DesignCurve":
+        """The same curve with every pole at height ``z``: exactly in that horizontal plane. For
+        a curve fitted to points of one height, whose poles the solver left a few nanometres off
+        it; each point of the curve moves by at most the largest pole's move (the basis sums to
+        one), which the report's deviations take in."""
+        z = float(z)
+        if not np.isfinite(z):
+            raise InputError(f"on_level: z={z!r} must be a finite height in mm")
+        P = self._spline.P.copy()
+        moved = float(np.abs(P[:, 2] - z).max())
+        P[:, 2] = z
+        sp = self._spline.with_poles(P)
+        r = self.report
+        report = dataclasses.replace(r, max_dev=r.max_dev + moved, p95_dev=r.p95_dev + moved)
+        return DesignCurve(_to_edge(sp, r.name), report, sp)
+
