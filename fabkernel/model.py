@@ -6,6 +6,8 @@ Layer 4: parts build Parts, designs compose a Model, export reads it.
 
 from __future__ import annotations
 
+import numpy as np
+
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Iterable, Iterator, Mapping
@@ -222,6 +224,69 @@ def precise_volume(shape, eps: float = 1e-9) -> float:
     props = GProp_GProps()
     BRepGProp.VolumeProperties_s(getattr(shape, "wrapped", shape), props, eps)
     return props.Mass()
+
+
+#: Deflection (mm) of the triangulation :func:`mesh_volume` and :func:`mesh_area` sum over.
+MESH_MEASURE_DEFLECTION_MM = 1.0
+
+
+def _triangles(face) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A meshed face's triangles as three (n, 3) arrays of corners, wound outward."""
+    from OCP.BRep import BRep_Tool
+    from OCP.TopAbs import TopAbs_REVERSED
+    from OCP.TopLoc import TopLoc_Location
+
+    loc = TopLoc_Location()
+    tri = BRep_Tool.Triangulation_s(face, loc)
+    if tri is None:
+        return (np.zeros((0, 3)),) * 3
+    tr = loc.Transformation()
+    P = np.array([(lambda q: (q.X(), q.Y(), q.Z()))(tri.Node(i).Transformed(tr)) for i in range(1, tri.NbNodes() + 1)])
+    T = np.array([tri.Triangle(i).Get() for i in range(1, tri.NbTriangles() + 1)]) - 1
+    if face.Orientation() == TopAbs_REVERSED:
+        T = T[:, ::-1]
+    return P[T[:, 0]], P[T[:, 1]], P[T[:, 2]]
+
+
+def _meshed_faces(shape, deflection: float):
+    from OCP.BRepMesh import BRepMesh_IncrementalMesh
+    from OCP.BRepTools import BRepTools
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    wrapped = getattr(shape, "wrapped", shape)
+    BRepTools.Clean_s(wrapped)
+    BRepMesh_IncrementalMesh(wrapped, float(deflection), False, 0.2, True)
+    exp = TopExp_Explorer(wrapped, TopAbs_FACE)
+    faces = []
+    while exp.More():
+        faces.append(TopoDS.Face_s(exp.Current()))
+        exp.Next()
+    out = [_triangles(f) for f in faces]
+    BRepTools.Clean_s(wrapped)
+    return faces, out
+
+
+def mesh_volume(shape, deflection: float = MESH_MEASURE_DEFLECTION_MM) -> float:
+    """Volume (mm3) of a closed shape by the divergence theorem over its triangulation at
+    ``deflection``. For large free-form solids (a lofted bowl, a slab with a filleted spline
+    edge) where OCC's adaptive integration does not converge (seen 1-13 % off on the bowl's
+    deck); the mesh's error is about deflection / size (under 1e-3 on the bowl)."""
+    _, tris = _meshed_faces(shape, deflection)
+    return float(sum(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() for a, b, c in tris) / 6.0)
+
+
+def mesh_area(shape, faces, deflection: float = MESH_MEASURE_DEFLECTION_MM) -> float:
+    """Area (mm2) of those of ``shape``'s ``faces`` (build123d Faces or TopoDS faces), summed
+    over the triangles of the shape's triangulation at ``deflection``."""
+    wanted = [getattr(f, "wrapped", f) for f in faces]
+    all_faces, tris = _meshed_faces(shape, deflection)
+    total = 0.0
+    for f, (a, b, c) in zip(all_faces, tris):
+        if any(f.IsSame(w) for w in wanted):
+            total += float(np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()) / 2.0
+    return total
 
 
 def write_step_document(doc, path) -> bool:
