@@ -11,6 +11,11 @@ Between two frames the loft is an interpolation, not the exact arc: :func:`concr
 measures how far the riding face strays from the exact arcs half way between the frames, and
 halves the frame spacing until that is within ``loft_tol``.
 
+Where the bowl has a coping, every profile has its seat (:class:`Seat`): the wall's top and the
+riding arc give way to a round groove concentric with the pipe, ``bed`` mm wider than it, so
+that the pipe, rolled within its tolerance of the set-back lip, lies in a mortar bed and shares
+no concrete; the riding arc then starts where it leaves the groove.
+
 The deck is a planar slab round the top of the wall, ``width`` wide and ``depth`` deep, its
 outer top edge rounded (EN 14974: accessible edges chamfered or rounded at least 3 mm; OCC's
 chamfer refuses the deck's smooth free-form edge, its fillet does not).
@@ -25,7 +30,7 @@ import numpy as np
 from ..errors import GeometryError, InputError
 from ..forms.transition import Frames, frames_at, lip_edge, transition_frames
 
-__all__ = ["ShellSolid", "concrete_shell", "deck_slab", "loft_deviation"]
+__all__ = ["Seat", "ShellSolid", "concrete_shell", "deck_slab", "level_faces", "loft_deviation", "riding_faces"]
 
 #: Frame spacing is halved at most this many times while the loft strays beyond its tolerance.
 LOFT_REFINEMENTS = 4
@@ -41,6 +46,59 @@ DECK_EDGE_TOL_MM = 1.0
 
 
 @dataclass(frozen=True)
+class Seat:
+    """The coping's groove in the top of the wall (mm): the pipe's outside diameter, how far it
+    stands forward of the riding face and up from the wall's top (as
+    :func:`fabkernel.parts.coping.coping_axis` places it), and the bed round it."""
+
+    od: float
+    forward: float
+    upward: float
+    bed: float
+
+    def __post_init__(self):
+        for name in ("od", "forward", "upward", "bed"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v <= 0:
+                raise InputError(f"coping seat {name} {v!r}: give a positive length in mm")
+        if self.upward >= self.od or self.forward >= self.od / 2.0:
+            raise InputError(f"coping seat: a pipe of {self.od:g} mm standing {self.forward:g} mm forward and "
+                             f"{self.upward:g} mm up does not sit in the wall")
+
+    @property
+    def radius(self) -> float:
+        return self.od / 2.0 + self.bed
+
+    def centre(self) -> tuple[float, float]:
+        """The pipe's axis in a frame: (inward of the lip, up from it)."""
+        return self.forward - self.od / 2.0, self.upward - self.od / 2.0
+
+    def cuts(self, r: float, t: float) -> tuple[float, float, float, float]:
+        """Where the groove meets the wall's top (inward of the lip, a negative distance) and the
+        riding arc of radius ``r`` (its angle from the top, rad), and the angles (rad, about its
+        centre, counter-clockwise from inward) of those two ends."""
+        cx, cz = self.centre()
+        rho = self.radius
+        if abs(cz) >= rho:
+            raise InputError(f"coping seat: a bed of {self.bed:g} mm leaves the groove clear of the wall's top")
+        x_top = cx - np.sqrt(rho * rho - cz * cz)
+        if x_top <= -t:
+            raise InputError(f"coping seat: the groove ({2 * rho:.0f} mm) is wider than the wall ({t:g} mm)")
+        # the riding arc (centre (r, 0), radius r, theta from the top) against the groove: bisection
+        f = lambda th: np.hypot(r - r * np.cos(th) - cx, -r * np.sin(th) - cz) - rho  # noqa: E731
+        lo, hi = 0.0, np.pi / 2
+        if f(lo) > 0:
+            raise InputError("coping seat: the groove does not reach the riding face; give a smaller forward projection")
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if f(mid) < 0 else (lo, mid)
+        th = 0.5 * (lo + hi)
+        a_top = np.arctan2(-cz, x_top - cx)
+        a_ride = np.arctan2(-r * np.sin(th) - cz, r - r * np.cos(th) - cx)
+        return float(x_top), float(th), float(a_top), float(a_ride)
+
+
+@dataclass(frozen=True)
 class ShellSolid:
     """The shell as one solid, its frames, and the loft's largest distance from the exact
     arcs half way between frames (mm)."""
@@ -48,6 +106,8 @@ class ShellSolid:
     solid: object
     frames: Frames
     loft_deviation_mm: float
+    #: the coping's groove in the wall's top, if it has one
+    seat: Seat | None = None
 
 
 def _v(p):
@@ -56,36 +116,55 @@ def _v(p):
     return Vector(*map(float, p))
 
 
-def _profile(fr: Frames, i: int, t: float):
+def _ride_start(fr: Frames, seat: Seat | None) -> float:
+    """The angle (rad from the top) at which the riding arc starts: 0, or below the seat."""
+    return 0.0 if seat is None else seat.cuts(fr.radius, 1e9)[1]
+
+
+def _profile(fr: Frames, i: int, t: float, seat: Seat | None = None):
     from build123d import Edge, Wire
 
     r, z = fr.radius, np.array([0.0, 0.0, 1.0])
     L, n, C = fr.points[i], fr.inward[i], fr.spine[i]
-    mid = np.array([np.pi / 4])
+    if seat is None:
+        top = [Edge.make_line(_v(L - t * n), _v(L))]
+        start, a0 = L, 0.0
+    else:
+        x_top, a0, a_top, a_ride = seat.cuts(r, t)
+        cx, cz = seat.centre()
+        centre = L + cx * n + cz * z
+        start = fr.arc(i, np.array([a0]))[0]
+        a_mid = 0.5 * (a_top + (a_ride if a_ride > a_top else a_ride + 2 * np.pi))
+        groove = centre + seat.radius * (np.cos(a_mid) * n + np.sin(a_mid) * z)
+        top = [Edge.make_line(_v(L - t * n), _v(L + x_top * n)),
+               Edge.make_three_point_arc(_v(L + x_top * n), _v(groove), _v(start))]
+    mid = np.array([0.5 * (a0 + np.pi / 2)])
     return Wire([
-        Edge.make_three_point_arc(_v(L), _v(fr.arc(i, mid)[0]), _v(C - r * z)),
+        Edge.make_three_point_arc(_v(start), _v(fr.arc(i, mid)[0]), _v(C - r * z)),
         Edge.make_line(_v(C - r * z), _v(C - (r + t) * z)),
-        Edge.make_three_point_arc(_v(C - (r + t) * z), _v(fr.arc(i, mid, r + t)[0]), _v(L - t * n)),
-        Edge.make_line(_v(L - t * n), _v(L)),
+        Edge.make_three_point_arc(_v(C - (r + t) * z), _v(fr.arc(i, np.array([np.pi / 4]), r + t)[0]), _v(L - t * n)),
+        *top,
     ])
 
 
-def _ring(fr: Frames, t: float):
-    from build123d import Solid
+def _ring(fr: Frames, t: float, seat: Seat | None = None):
+    """The profiles lofted round the lip: the ring's faces (a shell closing on itself at the
+    first profile, which is given again last; no end caps)."""
+    from build123d import Shell
     from OCP.BRepOffsetAPI import BRepOffsetAPI_ThruSections
 
-    loft = BRepOffsetAPI_ThruSections(True, False, 1e-6)
+    loft = BRepOffsetAPI_ThruSections(False, False, 1e-6)  # faces only: the ring closes on itself, no end caps
     for i in list(range(len(fr.s))) + [0]:  # the first profile again: the loft closes on itself
-        loft.AddWire(_profile(fr, i, t).wrapped)
+        loft.AddWire(_profile(fr, i, t, seat).wrapped)
     loft.Build()
     if not loft.IsDone():
         raise GeometryError("bowl shell: OpenCascade could not loft the transition's profiles round the lip")
-    return Solid(loft.Shape())
+    return Shell(loft.Shape())
 
 
-def _riding_face(ring, fr: Frames):
-    """The ring's face through the riding arcs: the one that holds the lip and the feet."""
-    top, foot = fr.points[0], fr.feet[0]
+def _riding_face(ring, fr: Frames, seat: Seat | None = None):
+    """The ring's face through the riding arcs: the one that holds their tops and the feet."""
+    top, foot = fr.arc(0, np.array([_ride_start(fr, seat)]))[0], fr.feet[0]
     best = None
     for f in ring.faces():
         if f.geom_type.name != "BSPLINE":
@@ -131,7 +210,8 @@ def _refined(lip, fr: Frames, over: np.ndarray) -> Frames:
     return Frames(s_new, P, T, N, fr.radius, fr.level, fr.sign)
 
 
-def concrete_shell(lip, *, radius: float, thickness: float, spacing: float, loft_tol: float) -> ShellSolid:
+def concrete_shell(lip, *, radius: float, thickness: float, spacing: float, loft_tol: float,
+                   seat: Seat | None = None) -> ShellSolid:
     """The transition and the flat bottom of the bowl under ``lip`` as one concrete solid of
     ``thickness`` (mm), the riding arcs of ``radius``, frames ``spacing`` apart and more
     between them wherever the loft strays farther than ``loft_tol`` from the exact arcs.
@@ -151,8 +231,8 @@ def concrete_shell(lip, *, radius: float, thickness: float, spacing: float, loft
         raise InputError(f"bowl loft tolerance {loft_tol!r}: give a positive distance in mm")
     fr = transition_frames(lip, radius, spacing)
     for _ in range(LOFT_REFINEMENTS + 1):
-        ring = _ring(fr, thickness)
-        face = _riding_face(ring, fr)
+        ring = _ring(fr, thickness, seat)
+        face = _riding_face(ring, fr, seat)
         dev = loft_deviation(face, lip, fr)
         if dev.max() <= loft_tol:
             break
@@ -188,12 +268,25 @@ def concrete_shell(lip, *, radius: float, thickness: float, spacing: float, loft
     solid = Solid(fix.Solid())
     if not solid.is_valid or solid.volume <= 0:
         raise GeometryError("bowl shell: the transition and the flat bottom do not make one valid solid")
-    return ShellSolid(solid, fr, float(dev.max()))
+    return ShellSolid(solid, fr, float(dev.max()), seat)
 
 
 def _flat_faces_at(shape, z: float):
     return [f for f in shape.faces()
             if abs(f.bounding_box().min.Z - z) < 1e-6 and abs(f.bounding_box().max.Z - z) < 1e-6]
+
+
+def level_faces(shape, z: float) -> list:
+    """The flat faces of ``shape`` at height ``z`` (the deck's top, the flat bottom)."""
+    return _flat_faces_at(shape, z)
+
+
+def riding_faces(shell: ShellSolid, solid=None) -> list:
+    """The faces a rider meets on the shell (or on ``solid``, the shell read back): the lofted
+    transition below the coping's groove and the flat bottom's top."""
+    solid = shell.solid if solid is None else solid
+    fr = shell.frames
+    return [_riding_face(solid, fr, shell.seat)] + _flat_faces_at(solid, fr.level - fr.radius)
 
 
 def _outer_wire(face):
