@@ -26,7 +26,7 @@ from .. import tables
 from ..errors import InputError
 from ..forms.transition import lip_edge, loop_frames
 
-__all__ = ["Coping", "make_coping", "rebuild_axis", "roll_table", "split_chain"]
+__all__ = ["Coping", "CopingSplice", "coping_splices", "make_coping", "rebuild_axis", "roll_table", "split_chain"]
 
 #: EN 14974 as the thesis quotes it (4.3.4): the coping's outside diameter at least this (mm) ...
 COPING_MIN_OD_MM = 40.0
@@ -101,6 +101,67 @@ def split_chain(chain, stock: float) -> list:
     return [ArcChain(tuple(p), False, chain.r_min, chain.tol, chain.deviation) for p in out]
 
 
+def _take(arcs, length: float, from_end: bool) -> list:
+    """The first (or last) ``length`` mm of the chain of ``arcs``, as arcs."""
+    seq = list(reversed(arcs)) if from_end else list(arcs)
+    out, run = [], 0.0
+    for a in seq:
+        if run + a.length >= length - 1e-9:
+            share = (length - run) / a.length
+            first, second = _split_arc(a, 1.0 - share if from_end else share)
+            out.append(second if from_end else first)
+            break
+        out.append(a)
+        run += a.length
+    else:
+        raise InputError(f"coping piece of {run:.0f} mm is shorter than the {length:.0f} mm a splice sleeve reaches into it")
+    return list(reversed(out)) if from_end else out
+
+
+@dataclass(frozen=True)
+class CopingSplice:
+    """One splice of the coping: its rolled sleeve (a Part), the welds, and the cut (mm)."""
+
+    sleeve: object  #: fabkernel.model.Part
+    joints: tuple
+    point: tuple[float, float, float]
+
+
+def coping_splices(coping: Coping, ids) -> list[CopingSplice]:
+    """The splices joining the coping's pieces (Parts named ``ids``, in order) round the loop:
+    after piece k, the sleeve ``splice-<id k>``, rolled along the last and first half sleeve
+    length of the two pieces it joins."""
+    from ..model import Joint, Part
+    from .splice import FAMILY, SLEEVE_MATERIAL, splice_size
+    from .tube import sweep_tube
+
+    ids = list(ids)
+    if len(ids) != len(coping.pieces):
+        raise InputError(f"{len(coping.pieces)} coping pieces but {len(ids)} ids; give one id per piece")
+    size = splice_size(coping.section)
+    half = size.length / 2.0
+    out = []
+    for k, (a, b) in enumerate(zip(coping.pieces, coping.pieces[1:] + coping.pieces[:1])):
+        from ..curves.biarc import ArcChain
+
+        arcs = _take(a.arcs, half, True) + _take(b.arcs, half, False)
+        sid = f"splice-{ids[k]}"
+        solid = sweep_tube(ArcChain(tuple(arcs), False, a.r_min, a.tol, a.deviation), size.sleeve, name=sid)
+        cut = tuple(float(c) for c in b.arcs[0].start)
+        plugs = (tuple(float(c) for c in _take(a.arcs, half / 2.0, True)[0].start),
+                 tuple(float(c) for c in _take(b.arcs, half / 2.0, False)[-1].end))
+        sleeve = Part(sid, FAMILY, SLEEVE_MATERIAL, solid, size.sleeve.name, None,
+                      {"cut_length_mm": round(size.length, 3), "mass_kg": size.mass_kg, "count": 1,
+                       "play_mm": round(size.play, 3)},
+                      colour=tables.colour(FAMILY),
+                      fabrication={"fits": size.tube.name, "plug_welds": plugs,
+                                   "rolled_radii_mm": tuple(sorted({round(x.radius, 1) for x in arcs}))})
+        b_id = ids[(k + 1) % len(ids)]
+        joints = (Joint(ids[k], b_id, "weld", cut), Joint(sid, ids[k], "weld", plugs[0]), Joint(sid, b_id, "weld", plugs[1]))
+        out.append(CopingSplice(sleeve, joints, cut))
+    return out
+
+
 def _check_range(name: str, value: float, lo: float, hi: float) -> float:
     if not np.isfinite(value) or not lo <= value <= hi:
         raise InputError(f"coping {name} projection {value!r} mm: EN 14974 asks {lo:g}-{hi:g} mm")
@@ -159,8 +220,8 @@ def roll_table(chain) -> list[dict]:
 
 def rebuild_axis(rows: list[dict], start, tangent, step: float = 10.0) -> np.ndarray:
     """The axis a bender makes from ``rows`` (:func:`roll_table`), in plan at the start's
-    height, from the first point and tangent alone: each arc turned by its angle about its
-    centre on its side, each straight run along the tangent. Points about ``step`` mm apart."""
+    height, from the first point and tangent alone: each arc fed its length at its radius about its
+    centre on its side (as a roller makes it), each straight run along the tangent. Points about ``step`` mm apart."""
     p = np.asarray(start, float)[:2].copy()
     t = np.asarray(tangent, float)[:2]
     t = t / np.linalg.norm(t)
@@ -175,7 +236,9 @@ def rebuild_axis(rows: list[dict], start, tangent, step: float = 10.0) -> np.nda
         side = 1.0 if r["turn"] == "left" else -1.0
         left = np.array([-t[1], t[0]]) * side
         c = p + r["radius_mm"] * left
-        a_total = math.radians(r["angle_deg"]) * side
+        # the roller sets a radius and feeds a length: the turn is the length over the radius (an
+        # arc's angle, rounded in its table, loses most of itself on the chain's millimetre arcs)
+        a_total = r["arc_length_mm"] / r["radius_mm"] * side
         u = p - c
         for k in range(1, n + 1):
             a = a_total * k / n
