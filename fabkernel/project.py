@@ -36,7 +36,7 @@ class ProjectError(FileError):
 
 #: fields that take one of a few words
 CHOICES = {"path.mode": ("translate", "orient"), "path.timing": ("arc", "equal"),
-           "crossings.rule": ("auto", "separate", "join")}
+           "crossings.rule": ("auto", "separate", "join"), "repulsion.law": ("step", "cosine", "gaussian")}
 
 
 def _value(where: str, key: str, value: Any, type_text: str, fail) -> Any:

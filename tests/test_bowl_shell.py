@@ -177,3 +177,18 @@ def test_the_bundled_recordings_lip_makes_a_shell_and_a_deck():
     coping = make_coping(curve, section="60.3x4.0", forward=7.0, upward=15.0, roll_r_min=RADIUS, tol=1.0)
     assert coping.chain.min_radius >= RADIUS and max(p.length for p in coping.pieces) <= 12000.0
     assert all(s.is_valid for s in coping.solids)
+
+
+def test_mesh_measures_are_the_closed_forms_of_a_cylinder():
+    """mesh_volume and mesh_area (what the bowl's BOM counts concrete by) against pi r^2 h and
+    pi r^2, and OCC's own integration of a shape it handles well."""
+    from build123d import Solid
+
+    from fabkernel.model import mesh_area, mesh_volume, precise_volume
+
+    cyl = Solid.make_cylinder(2000.0, 300.0)
+    assert mesh_volume(cyl) == pytest.approx(math.pi * 2000.0**2 * 300.0, rel=1e-3)
+    assert mesh_volume(cyl) == pytest.approx(precise_volume(cyl), rel=1e-3)
+    top = [f for f in cyl.faces() if abs(f.center().Z - 300.0) < 1e-6]
+    assert mesh_area(cyl, top) == pytest.approx(math.pi * 2000.0**2, rel=1e-3)
+    assert mesh_area(cyl, []) == 0.0

@@ -71,11 +71,11 @@ def registered():
 
 def test_found_by_name_and_unknown_names_listed(registered):
     assert designs.design("two-tubes") is TWO_TUBES
-    assert "two-tubes" in designs.names() and "climber" in designs.names()
-    with pytest.raises(InputError, match="no design named 'bowl'.*climber.*two-tubes"):
-        designs.design("bowl")
-    with pytest.raises(ProjectError, match="no design named 'bowl'"):
-        project_from_dict({"design": "bowl"})
+    assert {"two-tubes", "climber", "bowl"} <= set(designs.names())
+    with pytest.raises(InputError, match="no design named 'pavilion'.*bowl.*climber.*two-tubes"):
+        designs.design("pavilion")
+    with pytest.raises(ProjectError, match="no design named 'pavilion'"):
+        project_from_dict({"design": "pavilion"})
     with pytest.raises(ProjectError, match=r"unknown section\(s\) structure"):
         project_from_dict({"design": "two-tubes", "structure": {}})
     with pytest.raises(ProjectError, match="span_mm = 'wide' must be a number"):

@@ -190,3 +190,11 @@ def test_a_recorded_movement_dents_a_grid_with_one_lip():
     i, j = np.unravel_index(np.argmin(g.z), g.z.shape)
     assert Polygon(lip.points[:, :2]).contains(Point(g.x[i], g.y[j]))
     assert all(o.area < lip.area for o in others)
+
+
+def test_the_rebuilt_lip_lies_exactly_on_its_slice():
+    p = Repulsion(width=800.0, depth=1500.0, spacing=100.0, law="cosine", level=300.0)
+    lip, _ = lip_loops(repulsion_grid([_ring(2500.0, wobble=100.0)], p), 300.0)
+    dc = lip_curve(lip, tol=10.0, r_min=1000.0)
+    assert np.all(dc.poles[:, 2] == 0.0)  # every pole at the slice's height, so the whole curve
+    assert dc.report.max_dev <= 10.0

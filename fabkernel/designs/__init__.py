@@ -45,7 +45,7 @@ __all__ = [
 ]
 
 #: the designs shipped with fabkernel: name -> module defining ``DESIGN``
-BUILTIN = {"climber": "fabkernel.designs.climber"}
+BUILTIN = {"climber": "fabkernel.designs.climber", "bowl": "fabkernel.designs.bowl"}
 _REGISTERED: dict[str, "Design"] = {}
 ENTRY_POINT_GROUP = "fabkernel.designs"
 

@@ -99,6 +99,21 @@ def _bender(build, folder: Path, options) -> dict[str, Path]:
     return {"bender": folder / "bender"}
 
 
+def _coping(build, folder: Path, options) -> dict[str, Path]:
+    from .roll import write_roll_tables
+
+    if not any("roll_table" in p.fabrication for p in build.model):
+        return {}
+    write_roll_tables(build.model, folder / "coping")
+    return {"coping": folder / "coping"}
+
+
+def _bowl_plans(build, folder: Path, options) -> dict[str, Path]:
+    from ..drawings.bowl_plan import draw_bowl_plan, draw_bowl_section
+
+    return {"plan": draw_bowl_plan(build, folder / "plan.png"), "section": draw_bowl_section(build, folder / "section.png")}
+
+
 def _plans(build, folder: Path, options) -> dict[str, Path]:
     from ..drawings.plan import draw_elevation, draw_plan
 
@@ -121,6 +136,9 @@ WRITERS: dict[str, Writer] = {w.name: w for w in (
     Writer("bender", "bender/: one LRA bend table per bent tube and a summary", _bender),
     Writer("preview", "preview.png: a rendered view of the model", _preview, on_worker=True),
     Writer("plan", "plan.png and elevation.png: path, steel, footings and the findings marked", _plans),
+    Writer("coping", "coping/: one roll-bending table per coping piece and a summary", _coping),
+    Writer("bowl_plan", "plan.png (the lip, the dent and thesis Fig. 150's distances) and section.png (frames dimensioned)",
+           _bowl_plans),
     Writer("dxf", "dxf/: nested cut sheets (sheet-NN.dxf, .png) and one flat pattern per part (parts/<id>.dxf)", _dxf),
 )}
 

@@ -1,0 +1,301 @@
+"""The skate bowl built from its shipped project (examples/skatebowl.toml), once for the module,
+with every output written; each test reads the outputs back (STEP by OCC, CSVs, PNGs) and
+measures them by another route than the one that made them: the concrete by the parallel-body
+formulas (Pappus and Steiner on the lip), the coping by OCC's booleans and the roll tables
+replayed, the thesis's Fig. 150 distances by shapely."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("bowl")]
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "skatebowl.toml"
+
+
+@pytest.fixture(scope="module")
+def bowl(tmp_path_factory, workers):
+    from fabkernel.designs import run
+    from fabkernel.export import read_step, write_outputs
+    from fabkernel.project import load_project
+
+    from build123d import Solid
+
+    out = tmp_path_factory.mktemp("bowl") / "out"
+    build = run(load_project(EXAMPLE), workers=workers)
+    files = write_outputs(build, out, workers=workers)
+    solids = {name: Solid(s.wrapped) for name, s in read_step(out / "model.step")}
+    return build, out, files, solids
+
+
+def _rows(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(line for line in fh if not line.startswith("#")))
+
+
+def _lip_plan(build, n=4000):
+    from shapely.geometry import Polygon
+
+    L = build.lip.sample(n)
+    return L, Polygon(L[:, :2])
+
+
+def test_every_output_is_written_and_the_step_holds_every_part(bowl):
+    import matplotlib.image as mpimg
+
+    build, out, files, solids = bowl
+    for key in ("step", "bom_csv", "bom_json", "bom_totals_csv", "preview", "plan", "section", "coping"):
+        assert Path(files[key]).exists(), key
+    bom = _rows(out / "bom.csv")
+    assert sorted(solids) == sorted(r["id"] for r in bom) == sorted(p.id for p in build.model.parts)
+    assert all(s.is_valid and len(s.solids()) == 1 for s in solids.values())
+    fam = {r["id"]: r["family"] for r in bom}
+    assert sorted(set(fam.values())) == ["concrete_deck", "concrete_shell", "coping", "splice_sleeve"]
+    for png in ("preview.png", "plan.png", "section.png"):
+        img = mpimg.imread(out / png)
+        assert img.shape[0] > 400 and img.shape[1] > 600 and img[..., :3].std() > 0.05, png  # drawn, not blank
+    # the choreography of two dancers: two paths, three movements (two on the first)
+    meta = json.loads((out / "bom.json").read_text())
+    assert build.model.meta["paths"] == 2 and build.model.meta["movements"] == 3
+    assert [len(ch.movements) for ch in build.motion.choreographies] == [2, 1]
+    assert len(meta["findings"]) == len(build.findings)
+
+
+def test_the_lip_is_one_level_closed_curve_no_tighter_than_what_the_transition_and_coping_need(bowl):
+    build, *_ = bowl
+    lip, meta = build.lip, build.model.meta
+    r_min = meta["lip_r_min_mm"]
+    assert r_min >= 1.1 * meta["transition_radius_mm"] - 1e-9
+    from fabkernel.designs.bowl import roll_radius
+
+    assert r_min >= roll_radius(build.project.section("coping").section)
+    # by OCC's curvature of the edge, not the fit's report
+    e = lip.edge.wrapped
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.BRepLProp import BRepLProp_CLProps
+
+    c = BRepAdaptor_Curve(e)
+    props = BRepLProp_CLProps(c, 2, 1e-9)
+    k = []
+    for u in np.linspace(c.FirstParameter(), c.LastParameter(), 4000):
+        props.SetParameter(float(u))
+        k.append(props.Curvature())
+    assert 1.0 / max(k) >= r_min * (1 - 1e-6)
+    P = lip.sample(500)
+    assert np.ptp(P[:, 2]) < 1e-9 and abs(P[0, 2]) < 1e-9  # at z = 0: the deck's top
+    # within lip_tol of the slice wherever no forced stretch is reported
+    from shapely.geometry import LineString, Point
+
+    loop = LineString(np.vstack([build.lip_loop.points, build.lip_loop.points[:1]])[:, :2])
+    d = np.array([loop.distance(Point(p[:2])) for p in P])
+    tol = build.project.section("bowl").lip_tol_mm
+    forced = [f for f in build.findings if f.rule == "bowl.lip_forced"]
+    assert max(f.measured for f in forced) >= d.max() - 1.0 if forced else d.max() <= tol + 1e-6
+
+
+def _profile(build):
+    """The wall's profile as one frame cuts it (x inward of the lip, z up), as a shapely
+    polygon: the quarter annulus of the transition, less the coping's groove."""
+    from shapely.geometry import Point, Polygon
+
+    spec, cop = build.project.section("bowl"), build.project.section("coping")
+    r, t = spec.radius_mm, spec.thickness_mm
+    th = np.linspace(0.0, np.pi / 2, 2000)
+    ride = np.column_stack([r - r * np.cos(th), -r * np.sin(th)])
+    back = np.column_stack([r - (r + t) * np.cos(th), -(r + t) * np.sin(th)])
+    annulus = Polygon(np.vstack([ride, back[::-1]]))
+    seat = Seat_of(build)
+    groove = Point(cop.forward_mm - seat.od / 2.0, cop.upward_mm - seat.od / 2.0).buffer(seat.radius, quad_segs=256)
+    return annulus.difference(groove), r, t
+
+
+def test_the_shell_has_the_volume_and_riding_area_of_its_profile_swept_along_the_lip(bowl):
+    """The wall is the profile swept along a plane curve no tighter than its offsets: its volume
+    is the profile's area times the length its centroid travels (Pappus), L - 2 pi x (x the
+    centroid's inward offset); the flat bottom is the lip's area shrunk by r (Steiner:
+    A - r L + pi r^2) times the thickness."""
+    from fabkernel.model import mesh_area, mesh_volume
+
+    build, out, _, solids = bowl
+    shell = solids["shell"]
+    prof, r, t = _profile(build)
+    _, plan = _lip_plan(build)
+    L, A = plan.length, plan.area
+    x_c = prof.centroid.x
+    wall = prof.area * (L - 2.0 * math.pi * x_c)
+    flat = A - r * L + math.pi * r * r
+    assert mesh_volume(shell) == pytest.approx(wall + flat * t, rel=2e-3)
+    # the riding face: the arc below the groove swept (its own Pappus) plus the flat
+    from fabkernel.parts.shell import ShellSolid, riding_faces
+
+    faces = riding_faces(ShellSolid(None, build.extras["frames"], 0.0, Seat_of(build)), shell)
+    th0 = Seat_of(build).cuts(r, t)[1]
+    th = np.linspace(th0, np.pi / 2, 4000)
+    arc_len = r * (np.pi / 2 - th0)
+    x_arc = float(np.mean(r - r * np.cos(th)))  # equal steps of angle: equal steps of length
+    expected = arc_len * (L - 2.0 * math.pi * x_arc) + flat
+    measured = mesh_area(shell, faces)
+    assert measured == pytest.approx(expected, rel=2e-3)
+    bom = {row["id"]: row for row in _rows(out / "bom.csv")}
+    assert float(bom["shell"]["volume_m3"]) == pytest.approx((wall + flat * t) / 1e9, rel=3e-3)
+    assert float(bom["shell"]["riding_area_m2"]) == pytest.approx(expected / 1e6, rel=3e-3)
+    assert float(bom["shell"]["mass_kg"]) == pytest.approx(float(bom["shell"]["volume_m3"]) * 2500.0, rel=1e-3)
+
+
+def Seat_of(build):
+    from fabkernel import tables
+    from fabkernel.parts.shell import Seat
+
+    spec, cop = build.project.section("bowl"), build.project.section("coping")
+    return Seat(tables.chs(cop.section).od, cop.forward_mm, cop.upward_mm,
+                max(tables.figure("coping_bed_mm"), cop.tol_mm + spec.loft_tol_mm))
+
+
+def test_the_deck_is_the_ring_of_its_width_round_the_wall_sharing_no_concrete(bowl):
+    from shapely.geometry import Polygon
+
+    from fabkernel.model import mesh_volume
+
+    build, out, _, solids = bowl
+    deck, shell = solids["deck"], solids["shell"]
+    spec = build.project.section("bowl")
+    assert deck.bounding_box().max.Z == pytest.approx(0.0, abs=1e-6)
+    assert deck.bounding_box().min.Z == pytest.approx(-spec.deck_depth_mm, abs=1e-6)
+    L, _ = _lip_plan(build)
+    # the wall's back: the lip offset outward by the thickness (the frames' normals)
+    fr = build.extras["frames"]
+    from fabkernel.forms.transition import lip_edge, loop_frames
+
+    P, _, N, _ = loop_frames(lip_edge(build.lip), np.arange(4000) / 4000)
+    back = Polygon((P - spec.thickness_mm * N)[:, :2])
+    ring = back.buffer(spec.deck_width_mm, quad_segs=64).difference(back)
+    rho = spec.edge_round_mm
+    outer_len = back.buffer(spec.deck_width_mm, quad_segs=64).exterior.length
+    expected = ring.area * spec.deck_depth_mm - (1.0 - math.pi / 4.0) * rho * rho * outer_len
+    assert mesh_volume(deck) == pytest.approx(expected, rel=2e-3)
+    common = shell.intersect(deck)
+    assert common is None or sum(s.volume for s in common.solids()) < 1.0  # mm3
+    bom = {row["id"]: row for row in _rows(out / "bom.csv")}
+    assert float(bom["deck"]["volume_m3"]) == pytest.approx(expected / 1e9, rel=3e-3)
+    assert fr.level == 0.0
+
+
+def test_the_coping_stands_proud_by_its_projections_and_shares_no_steel_or_concrete(bowl):
+    build, out, _, solids = bowl
+    cop = build.project.section("coping")
+    pieces = sorted(n for n in solids if n.startswith("coping-"))
+    sleeves = sorted(n for n in solids if n.startswith("splice-"))
+    assert len(pieces) == len(sleeves) == build.model.meta["coping_pieces"] >= 2
+    top = max(solids[n].bounding_box().max.Z for n in pieces)
+    assert top == pytest.approx(cop.upward_mm, abs=cop.tol_mm + 0.05)  # above the deck's top at z = 0
+    # no concrete: OCC's distances on the lofted shell take about 25 s a piece, so the piece
+    # rolled tightest is measured against the groove's face (a positive distance: they do not
+    # meet) with one of its points outside the shell (so it is not inside either); every
+    # piece's surface lies within the wall's thickness of the lip in plan, where the deck,
+    # which begins at the wall's back, is not
+    from OCP.BRepClass3d import BRepClass3d_SolidClassifier
+    from OCP.TopAbs import TopAbs_OUT
+    from OCP.gp import gp_Pnt
+    from shapely.geometry import LineString, Point
+
+    shell = solids["shell"]
+    tight = min(pieces, key=lambda n: build.model.family("coping")[pieces.index(n)].quantities["min_radius_mm"])
+    groove = [f for f in shell.faces() if f.geom_type.name != "PLANE" and f.bounding_box().max.Z < 1e-6
+              and -cop.upward_mm - 60.3 < f.bounding_box().min.Z < -1.0]
+    assert len(groove) == 1
+    assert solids[tight].distance_to(groove[0]) > 0.1
+    probe = solids[tight].faces()[0].position_at(0.5, 0.5)
+    cls = BRepClass3d_SolidClassifier(shell.wrapped, gp_Pnt(*tuple(probe)), 1e-6)
+    assert cls.State() == TopAbs_OUT
+    L, _ = _lip_plan(build)
+    lip = LineString(np.vstack([L, L[:1]])[:, :2])
+    t = build.project.section("bowl").thickness_mm
+    for n in pieces:
+        pts = [f.position_at(u, v) for f in solids[n].faces() for u in (0.1, 0.5, 0.9) for v in (0.0, 0.25, 0.5, 0.75)]
+        assert max(lip.distance(Point(p.X, p.Y)) for p in pts) < t - 1.0, n
+    for s in sleeves:  # in the bore of the pieces it joins, touching no steel
+        near = [n for n in pieces if _boxes_meet(solids[s], solids[n])]
+        assert len(near) == 2 and all(solids[s].distance_to(solids[n]) > 1.0 for n in near), s
+    # forward: the pipe's front stands forward of the riding face by the projection, measured
+    # in the frames: the nearest point of the pipe to the lip's vertical, towards the bowl
+    from build123d import Vector
+
+    fr = build.extras["frames"]
+    for i in np.linspace(0, len(fr.s) - 1, 12).astype(int):
+        p, n = fr.points[i], fr.inward[i]
+        probe = p + 500.0 * n + np.array([0.0, 0.0, -5.0])  # inside the bowl, 5 mm under the lip
+        d = min(solids[k].distance_to(Vector(*probe)) for k in pieces)
+        # the pipe's front reaches inward by about `forward` (a chord of the pipe at 5 mm down)
+        assert 500.0 - d == pytest.approx(cop.forward_mm, abs=cop.tol_mm + 3.0)
+
+
+def _boxes_meet(a, b) -> bool:
+    p, q = a.bounding_box(optimal=False), b.bounding_box(optimal=False)
+    return all(getattr(p.min, c) <= getattr(q.max, c) and getattr(q.min, c) <= getattr(p.max, c) for c in "XYZ")
+
+
+def test_the_roll_tables_rebuild_each_piece(bowl):
+    from fabkernel.parts.coping import rebuild_axis
+
+    build, out, _, solids = bowl
+    folder = out / "coping"
+    summary = _rows(folder / "roll_summary.csv")
+    pieces = {p.id: p for p in build.model.family("coping")}
+    assert sorted(r["id"] for r in summary) == sorted(pieces)
+    for r in summary:
+        text = (folder / f"{r['id']}.csv").read_text().splitlines()
+        head = {k.strip("# "): v.strip() for k, v in (l.split(":", 1) for l in text if l.startswith("# ") and ":" in l)}
+        start = np.array([float(x) for x in head["start_mm"].split(",")])
+        tangent = np.array([float(x) for x in head["direction"].split(",")])
+        rows = [{"arc_length_mm": float(x["arc_length_mm"]), "angle_deg": float(x["angle_deg"]), "turn": x["turn"],
+                 "radius_mm": math.inf if x["radius_mm"] == "straight" else float(x["radius_mm"])}
+                for x in _rows(folder / f"{r['id']}.csv")]
+        axis = rebuild_axis(rows, start, tangent, step=20.0)
+        assert float(r["cut_length_mm"]) == pytest.approx(sum(x["arc_length_mm"] for x in rows), abs=0.05)
+        assert min(x["radius_mm"] for x in rows) >= 10.0 * 60.3 - 0.01  # the roll radius of the table
+        # the replayed axis lies on the piece's axis: the read-back pipe's surface is a radius off it
+        from build123d import Vector
+
+        solid = solids[r["id"]]
+        od = 60.3
+        for q in axis[:: max(len(axis) // 25, 1)]:
+            assert solid.distance_to(Vector(*q)) == pytest.approx(od / 2.0 - 4.0, abs=0.05)  # in the bore, at its wall
+
+
+def test_the_splices_close_the_loop(bowl):
+    from fabkernel.model import joined
+
+    build, *_ = bowl
+    pieces = [p.id for p in build.model.family("coping")] + [p.id for p in build.model.family("splice_sleeve")]
+    groups = joined(build.model.joints, pieces)
+    assert len(groups) == 1  # one ring of steel
+    butt = [j for j in build.model.joints if j.a.startswith("coping-") and j.b.startswith("coping-")]
+    assert len(butt) == len(build.model.family("coping"))  # a closed loop: as many cuts as pieces
+    sleeve = build.model.family("splice_sleeve")[0]
+    from fabkernel.parts.splice import splice_size
+
+    size = splice_size("60.3x4.0")
+    from fabkernel.model import precise_volume
+
+    assert precise_volume(sleeve.shape, 1e-7) == pytest.approx(size.volume_mm3, rel=1e-3)
+
+
+def test_the_fig_150_distances_are_the_lips_divisions_to_the_spines_paths(bowl):
+    from shapely.geometry import LineString, MultiLineString, Point
+
+    build, *_ = bowl
+    r = build.project.section("bowl").radius_mm
+    paths = MultiLineString([LineString(t) for t in build.extras["tracks"]])
+    P, _, d = build.extras["flat_reach"]
+    exact = np.array([paths.distance(Point(p[:2])) for p in P])
+    assert np.all(d >= exact - 1e-6) and np.all(d <= exact + 5.0 + 1e-6)  # sampled every 10 mm: within 5
+    flagged = [f for f in build.findings if f.rule == "bowl.flat_reach"]
+    short = exact < r / 2.0 - 5.0
+    assert len(flagged) >= int(short.sum()) and all(f.measured < r / 2.0 for f in flagged)
+    assert len(flagged) == build.model.meta["flat_reach_short"]
