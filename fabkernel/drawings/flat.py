@@ -262,15 +262,16 @@ def _rigid(angle: float, dx: float, dy: float) -> np.ndarray:
     return np.array([[c, -s, dx], [s, c, dy], [0.0, 0.0, 1.0]])
 
 
-def panel_flat(part) -> FlatPart:
-    """The flat pattern of a climbing panel Part (its ``fabrication["panel"]``): the outline
-    of the panel's development fitted with arcs, its holes, id and bend lines, turned so that
-    the outline's smallest box lies along x from the origin."""
-    from shapely import minimum_rotated_rectangle
+def outline_flat(part_id: str, material: str, thickness: float, ring, *, cuts=(), holes=(), hole_diameter=0.0,
+                 bend_lines=()) -> FlatPart:
+    """The flat pattern of a part from its outline in its own plane (points, mm), its inner
+    cuts, holes and bend lines: the outline fitted with arcs, the id engraved in its largest
+    inscribed circle, all turned so that the outline's smallest box lies along x from the
+    origin."""
+    from shapely import maximum_inscribed_circle, minimum_rotated_rectangle
     from shapely.geometry import Polygon
 
-    panel = part.fabrication["panel"]
-    ring = np.asarray(panel.outline, float)
+    ring = np.asarray(ring, float)
     rect = np.asarray(minimum_rotated_rectangle(Polygon(ring)).exterior.coords)[:4]
     e1, e2 = rect[1] - rect[0], rect[2] - rect[1]
     long_side = e1 if np.linalg.norm(e1) >= np.linalg.norm(e2) else e2
@@ -281,28 +282,41 @@ def panel_flat(part) -> FlatPart:
     outline = fit_contour(ring @ m[:2, :2].T + m[:2, 2])
     if outline.area < 0:
         outline = outline.reversed()
-    cuts = []
-    for ring_in in getattr(panel, "cuts", ()):
+    inner = []
+    for ring_in in cuts:
         c = fit_contour(np.asarray(ring_in, float) @ m[:2, :2].T + m[:2, 2])
-        cuts.append(c if c.area < 0 else c.reversed())  # inner contours run clockwise
-    holes = tuple((float(x), float(y), panel.hole_diameter_mm)
-                  for x, y in (np.asarray(panel.holes).reshape(-1, 2) @ m[:2, :2].T + m[:2, 2]))
-    poly = Polygon(outline.sampled(0.5), [c.sampled(0.5) for c in cuts])
-    from shapely import maximum_inscribed_circle
-
+        inner.append(c if c.area < 0 else c.reversed())  # inner contours run clockwise
+    drilled = tuple((float(x), float(y), float(hole_diameter))
+                    for x, y in (np.asarray(holes, float).reshape(-1, 2) @ m[:2, :2].T + m[:2, 2]))
+    poly = Polygon(outline.sampled(0.5), [c.sampled(0.5) for c in inner])
     circle = maximum_inscribed_circle(poly, 0.5)
     centre = np.asarray(circle.coords[0])
-    radius = float(circle.length)
-    height = float(min(40.0, max(5.0, 0.5 * radius)))
+    height = float(min(40.0, max(5.0, 0.5 * float(circle.length))))
     bends = tuple((tuple(float(c) for c in m[:2, :2] @ np.asarray(a) + m[:2, 2]),
-                   tuple(float(c) for c in m[:2, :2] @ np.asarray(b) + m[:2, 2])) for a, b in panel.bend_lines)
-    return FlatPart(part.id, part.id, part.fabrication.get("material", part.material),
-                    float(part.quantities.get("thickness_mm", 0.0)), outline, tuple(cuts), holes, part.id,
+                   tuple(float(c) for c in m[:2, :2] @ np.asarray(b) + m[:2, 2])) for a, b in bend_lines)
+    return FlatPart(part_id, part_id, material, float(thickness), outline, tuple(inner), drilled, part_id,
                     (float(centre[0]), float(centre[1])), height, 0.0, bends, m)
 
 
+def panel_flat(part) -> FlatPart:
+    """The flat pattern of a climbing panel Part (its ``fabrication["panel"]``): the outline
+    of the panel's development, its holes, id and bend lines (:func:`outline_flat`)."""
+    panel = part.fabrication["panel"]
+    return outline_flat(part.id, part.fabrication.get("material", part.material),
+                        float(part.quantities.get("thickness_mm", 0.0)), panel.outline,
+                        cuts=getattr(panel, "cuts", ()), holes=panel.holes, hole_diameter=panel.hole_diameter_mm,
+                        bend_lines=panel.bend_lines)
+
+
+def rib_flat(part) -> FlatPart:
+    """The flat pattern of a formwork rib or fish plate (its ``fabrication["outline"]``, in
+    the frame's plane)."""
+    return outline_flat(part.id, part.fabrication["material"], float(part.quantities["thickness_mm"]),
+                        part.fabrication["outline"])
+
+
 #: Part families cut flat, and how each becomes a FlatPart
-FLAT_FAMILIES = {"panel": panel_flat}
+FLAT_FAMILIES = {"panel": panel_flat, "rib": rib_flat, "rib_plate": rib_flat}
 
 
 def flat_parts(model) -> list[FlatPart]:
