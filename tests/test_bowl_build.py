@@ -50,13 +50,15 @@ def test_every_output_is_written_and_the_step_holds_every_part(bowl):
     import matplotlib.image as mpimg
 
     build, out, files, solids = bowl
-    for key in ("step", "bom_csv", "bom_json", "bom_totals_csv", "preview", "plan", "section", "coping"):
+    for key in ("step", "bom_csv", "bom_json", "bom_totals_csv", "preview", "plan", "section", "coping", "sheets_csv",
+                "parts", "sheet-01"):
         assert Path(files[key]).exists(), key
     bom = _rows(out / "bom.csv")
     assert sorted(solids) == sorted(r["id"] for r in bom) == sorted(p.id for p in build.model.parts)
     assert all(s.is_valid and len(s.solids()) == 1 for s in solids.values())
     fam = {r["id"]: r["family"] for r in bom}
-    assert sorted(set(fam.values())) == ["concrete_deck", "concrete_shell", "coping", "splice_sleeve"]
+    assert sorted(set(fam.values())) == ["batten", "concrete_deck", "concrete_shell", "coping", "rib", "rib_plate",
+                                         "splice_sleeve"]
     for png in ("preview.png", "plan.png", "section.png"):
         img = mpimg.imread(out / png)
         assert img.shape[0] > 400 and img.shape[1] > 600 and img[..., :3].std() > 0.05, png  # drawn, not blank
@@ -273,7 +275,7 @@ def test_the_splices_close_the_loop(bowl):
 
     build, *_ = bowl
     pieces = [p.id for p in build.model.family("coping")] + [p.id for p in build.model.family("splice_sleeve")]
-    groups = joined(build.model.joints, pieces)
+    groups = joined([j for j in build.model.joints if j.a in pieces and j.b in pieces], pieces)
     assert len(groups) == 1  # one ring of steel
     butt = [j for j in build.model.joints if j.a.startswith("coping-") and j.b.startswith("coping-")]
     assert len(butt) == len(build.model.family("coping"))  # a closed loop: as many cuts as pieces
@@ -299,3 +301,72 @@ def test_the_fig_150_distances_are_the_lips_divisions_to_the_spines_paths(bowl):
     short = exact < r / 2.0 - 5.0
     assert len(flagged) >= int(short.sum()) and all(f.measured < r / 2.0 for f in flagged)
     assert len(flagged) == build.model.meta["flat_reach_short"]
+
+
+def _dxf_polygon(path: Path):
+    """A part's flat pattern read back with ezdxf: its closed outline as a shapely polygon."""
+    import ezdxf
+    from ezdxf import path as dxfpath
+    from shapely.geometry import Polygon
+
+    doc = ezdxf.readfile(path)
+    rings = []
+    for e in doc.modelspace().query("LWPOLYLINE"):
+        if e.closed:
+            pts = [(v.x, v.y) for v in dxfpath.make_path(e).flattening(0.05)]
+            rings.append(Polygon(pts))
+    return max(rings, key=lambda p: p.area)
+
+
+def test_the_ribs_cut_sheets_hold_every_rib_and_plate_as_the_bom_counts_them(bowl):
+    build, out, _, solids = bowl
+    bom = {r["id"]: r for r in _rows(out / "bom.csv")}
+    flat = sorted(i for i, r in bom.items() if r["family"] in ("rib", "rib_plate"))
+    assert len(flat) == build.model.meta["ribs"] * len(
+        [p for p in build.model.parts if p.id.startswith("rib-001")])
+    assert sorted(p.stem for p in (out / "dxf" / "parts").glob("*.dxf")) == flat
+    sheets = _rows(out / "sheets.csv")
+    placed = sorted(i for r in sheets for i in r["parts"].split())
+    assert placed == flat  # every flat part on exactly one sheet
+    assert len(list((out / "dxf").glob("sheet-*.dxf"))) == len(sheets)
+    spec = build.project.section("sheets")
+    for r in sheets:
+        assert float(r["utilisation"]) <= 1.0
+    for pid in flat[:: max(len(flat) // 12, 1)]:  # the read-back outline's area is the BOM's
+        poly = _dxf_polygon(out / "dxf" / "parts" / f"{pid}.dxf")
+        assert poly.area / 1e6 == pytest.approx(float(bom[pid]["area_m2"]), abs=5e-4)  # the BOM's 0.001 m2
+        bounds = poly.bounds
+        assert bounds[2] - bounds[0] <= spec.length_mm - 2 * spec.margin_mm + 0.1
+        assert bounds[3] - bounds[1] <= spec.width_mm - 2 * spec.margin_mm + 0.1
+        # the plywood solid in the STEP: its volume is the area times the thickness
+        assert solids[pid].volume == pytest.approx(poly.area * 18.0, rel=1e-3)
+
+
+def test_the_ribs_stand_under_the_deck_and_the_battens_sit_in_their_slots(bowl):
+    build, out, _, solids = bowl
+    deck = build.project.section("bowl").deck_depth_mm
+    ribs = [p.id for p in build.model.parts if p.family in ("rib", "rib_plate")]
+    assert max(solids[i].bounding_box().max.Z for i in ribs) <= -deck + 1e-6
+    battens = [p.id for p in build.model.family("batten")]
+    assert len(battens) == build.model.meta["ribs"] * build.model.meta["battens_per_bay"]
+    by_batten: dict[str, list[str]] = {}
+    for j in build.model.joints:
+        if j.a.startswith("batten-"):
+            by_batten.setdefault(j.a, []).append(j.b)
+    for bid in battens[:: max(len(battens) // 10, 1)]:
+        held = by_batten[bid]
+        assert len(held) == 2
+        # in both ribs' slots, sharing no wood with them: on the slot's bottom, or where the
+        # batten runs askew of the rib, within the slot's widening (packed on site)
+        room = max(build.model.meta["slot_clearance_mm"], build.model.meta["slot_depth_extra_mm"])
+        for rid in held:
+            assert solids[bid].distance_to(solids[rid]) <= room + 0.05
+            common = solids[bid].intersect(solids[rid])
+            assert common is None or sum(x.volume for x in common.solids()) < 1.0, (bid, rid)
+    bom = {r["id"]: r for r in _rows(out / "bom.csv")}
+    for bid in battens[:5]:
+        b = solids[bid].bounding_box()
+        # the stock a batten is cut from: no shorter than the batten's longest edge
+        longest = max(e.length for e in solids[bid].edges())
+        assert float(bom[bid]["cut_length_mm"]) >= longest - 0.1
+        assert float(bom[bid]["mass_kg"]) == pytest.approx(solids[bid].volume / 1e9 * 420.0, abs=0.006)  # 0.01 kg

@@ -34,7 +34,9 @@ from ..forms.repulsion import Repulsion, lip_curve, lip_loops, repulsion_grid
 from ..model import Model, Part, mesh_area, mesh_volume
 from ..motion import trajectories
 from ..parallel import Workers
+from ..parts.sheet import SheetRules
 from . import Build, Design
+from . import bowl_formwork
 from .spec import Project
 from .stages import BuildCache, Progress, fit_job, motion_key, motion_stage
 
@@ -112,7 +114,7 @@ def _validate(project: Project) -> list[str]:
     if rep.slice_mm >= rep.depth_mm:
         problems.append(f"[repulsion] slice_mm = {rep.slice_mm:g} must be less than depth_mm = {rep.depth_mm:g}: "
                         "a slice under the deepest point cuts nothing")
-    return problems
+    return problems + bowl_formwork.validate(project.section("ribs"))
 
 
 def roll_radius(section: str) -> float:
@@ -225,6 +227,9 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
             colour=tables.colour("coping"), fabrication={"roll_table": rows, "chain": piece}))
     splices = coping_splices(coping, ids)
     parts += [s.sleeve for s in splices]
+    forms, form_joints, form_meta = progress.stage("parts: plywood ribs slotted for the battens, battens",
+                                                   lambda: bowl_formwork.formwork(project, lip_dc, shell))
+    parts += forms
     findings = [Finding.of("bowl.other_loop", measured=o.area, location=o.centroid,
                            advice=f"{'an island inside' if o.inner else 'a hollow beside'} the lip, not built")
                 for o in others]
@@ -238,7 +243,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     findings += [Finding.of("bowl.flat_reach", measured=float(reach[2][i]), limit=bowl.radius_mm / 2.0, parts=("shell",),
                             location=tuple(reach[0][i]), advice="the lip comes this near the spine's path")
                  for i in np.flatnonzero(short)]
-    joints = [j for s in splices for j in s.joints]
+    joints = [j for s in splices for j in s.joints] + form_joints
     model = Model(project.name, tuple(parts), {
         "design": "bowl",
         "recordings": ", ".join(motion.recordings),
@@ -254,10 +259,18 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
         "coping_pieces": len(coping.pieces),
         "coping_ends": "sealed: a closed loop of spliced pieces",
         "flat_reach_short": int(short.sum()),
+        "ribs": form_meta["ribs"],
+        "battens_per_bay": form_meta["slots_per_rib"],
+        "batten_askew_deg": form_meta["batten_askew_deg"],
+        "slot_clearance_mm": form_meta["slot_clearance_mm"],
+        "slot_depth_extra_mm": form_meta["slot_depth_extra_mm"],
     }, joints)
     return Build(project, model, tuple(findings), dict(progress.times), {
         "curves": curves, "motion": motion, "grid": grid, "lip_loop": lip, "other_loops": tuple(others), "lip": lip_dc,
-        "frames": shell.frames, "coping": coping, "flat_reach": reach, "tracks": tracks})
+        "frames": shell.frames, "coping": coping, "flat_reach": reach, "tracks": tracks},
+        # each solid passed BRepCheck as it was made (the shell and deck, every swept pipe and
+        # sleeve, the rib made once and placed, every batten)
+        checked=frozenset(p.id for p in parts))
 
 
 def _area(solid, family: str, shell) -> float:
@@ -270,8 +283,9 @@ def _area(solid, family: str, shell) -> float:
 
 DESIGN = Design(
     "bowl", build,
-    sections={"repulsion": RepulsionSpec, "bowl": BowlSpec, "coping": CopingSpec},
-    writers=("step", "preview", "bowl_plan", "coping", "bom"),  # the first two on the workers, if any
+    sections={"repulsion": RepulsionSpec, "bowl": BowlSpec, "coping": CopingSpec, "ribs": bowl_formwork.RibsSpec,
+              "sheets": SheetRules},
+    writers=("step", "preview", "bowl_plan", "coping", "bom", "dxf"),  # the first two on the workers, if any
     validate=_validate,
     max_paths=2,
     summary="the skate bowl of thesis 4.3: surface by repulsion, concrete shell and deck, rolled coping",
