@@ -11,7 +11,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import tables
-from ..errors import InputError
 from ..model import Joint, Part
 
 __all__ = ["RibsSpec", "formwork", "validate"]
@@ -54,12 +53,10 @@ def _prototype(spec, piece, slots, thickness: float, offset: float, who: str):
     """A rib piece as a solid in its frame's own axes (x inward, y up, z along the lip), exact:
     the band's arcs and ends extruded ``thickness`` along z from ``offset``, less its slots and
     their dog-bones. Every frame's rib is this, placed (:func:`_frame_location`)."""
-    import math
-
     from build123d import Edge, Face, Polyline, Solid, Vector, Wire
 
     from ..parts import checked_solid
-    from ..parts.ribs import arc_point
+    from ..parts.ribs import arc_point, slot_shape
 
     a0, a1 = piece.angles
     top = abs(a0 - spec.angles()[0]) < 1e-12
@@ -76,18 +73,11 @@ def _prototype(spec, piece, slots, thickness: float, offset: float, who: str):
     wire = Wire([arc(spec.r_in, t_in, a1), Edge.make_line(v(i1), v(o1)), arc(spec.r_out, a1, t_out),
                  Edge.make_line(v(o0), v(i0))])
     solid = Solid.extrude(Face(wire), Vector(0.0, 0.0, thickness))
-    w, h, rho = spec.batten_width + spec.slot_clearance, spec.batten_height + spec.slot_depth_extra, spec.bit_radius
     for sa in (x for x in slots if a0 < x < a1):
-        radial = np.array([-math.cos(sa), -math.sin(sa)])
-        tang = np.array([math.sin(sa), -math.cos(sa)])
-        mouth = arc_point(spec, spec.r_out, [sa])[0]
-        bottom = mouth - h * radial
-        far = mouth + 5.0 * radial
-        rect = [bottom - w / 2 * tang, bottom + w / 2 * tang, far + w / 2 * tang, far - w / 2 * tang]
-        cut = Solid.extrude(Face(Wire(Polyline(*[v(q) for q in rect], close=True))), Vector(0.0, 0.0, thickness))
-        for sgn in (-1.0, 1.0):
-            c = bottom + sgn * w / 2 * tang - rho / math.sqrt(2.0) * (sgn * tang - radial)
-            cut = cut.fuse(Solid.make_cylinder(rho, thickness).moved(_shift(c, offset)))
+        corners, centres = slot_shape(spec, sa, 5.0)
+        cut = Solid.extrude(Face(Wire(Polyline(*[v(q) for q in corners], close=True))), Vector(0.0, 0.0, thickness))
+        for c in centres:
+            cut = cut.fuse(Solid.make_cylinder(spec.bit_radius, thickness).moved(_shift(c, offset)))
         solid = solid.cut(cut)
     return checked_solid(solid, who, "plywood")
 
@@ -109,10 +99,9 @@ def _frame_location(point, inward):
 def _seat(spec, point, inward, angle: float, w: float, h: float) -> np.ndarray:
     """The batten's section where it sits in a rib's slot (4, 3): on the slot's bottom, centred
     in its width, in the rib's mid-plane."""
-    from ..parts.ribs import arc_point, place
+    from ..parts.ribs import arc_point, place, slot_axes
 
-    radial = np.array([-math.cos(angle), -math.sin(angle)])
-    tang = np.array([math.sin(angle), -math.cos(angle)])
+    radial, tang = slot_axes(angle)
     bottom = arc_point(spec, spec.r_out - spec.batten_height, [angle])[0]
     q = [bottom - w / 2 * tang, bottom + w / 2 * tang, bottom + w / 2 * tang + h * radial, bottom - w / 2 * tang + h * radial]
     return place(point, inward, np.array(q))
@@ -133,15 +122,12 @@ def _batten(a: np.ndarray, b: np.ndarray, who: str):
     return checked_solid(Solid(loft.Shape()), who, "batten")
 
 
-def _askew(P, T, N, spec) -> float:
-    """The largest angle (rad) between a batten and the normal of a rib it ends in."""
-    from ..parts.ribs import arc_point, batten_stations, place
-
+def _askew(pts, T) -> float:
+    """The largest angle (rad) between a batten and the normal of a rib it ends in: ``pts`` per
+    rib the battens' centres in its slots, ``T`` per rib its normal (the lip's tangent)."""
     worst = 0.0
-    angles = batten_stations(spec)
-    pts = [place(p, n, arc_point(spec, spec.r_out - spec.batten_height / 2.0, angles)) for p, n in zip(P, N)]
-    for i in range(len(P)):
-        j = (i + 1) % len(P)
+    for i in range(len(pts)):
+        j = (i + 1) % len(pts)
         d = pts[j] - pts[i]
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         for t in (T[i], T[j]):
@@ -151,7 +137,7 @@ def _askew(P, T, N, spec) -> float:
 
 def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict]:
     """The ribs (pieces and fish plates) and battens under the shell round ``lip``."""
-    from ..parts.ribs import SLOT_CLEARANCE_MM, RibSpec, arc_point, make_rib, place
+    from ..parts.ribs import SLOT_CLEARANCE_MM, RibSpec, arc_point, batten_stations, make_rib, place
 
     ribs, bowl, sheets = project.section("ribs"), project.section("bowl"), project.section("sheets")
     row = tables.sheet_materials()[ribs.material]
@@ -160,9 +146,12 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict]:
                    ribs.batten_height_mm, ribs.batten_spacing_mm, ribs.bit_radius_mm, ribs.plate_length_mm,
                    (sheets.length_mm, sheets.width_mm, sheets.margin_mm))
     P, T, N = _frames(lip, shell, ribs.spacing_mm)
+    # each rib's battens' centres in its slots (the slots' angles depend on neither clearance)
+    slots = batten_stations(spec)
+    centres = [place(p, n, arc_point(spec, spec.r_out - spec.batten_height / 2.0, slots)) for p, n in zip(P, N)]
     # a batten crossing a rib askew needs a wider slot: its section is wider in the rib's plane
     # and it moves sideways across the half thickness it runs in
-    phi = _askew(P, T, N, spec)
+    phi = _askew(centres, T)
     w = ribs.batten_width_mm
     clearance = SLOT_CLEARANCE_MM + w * (1.0 / math.cos(phi) - 1.0) + t_ply * math.tan(phi)
     from dataclasses import replace
@@ -170,13 +159,13 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict]:
     spec = replace(spec, slot_clearance=math.ceil(clearance * 2.0) / 2.0,
                    slot_depth_extra=math.ceil(t_ply * math.tan(phi) * 2.0 + 1.0) / 2.0)
     timber = tables.material("timber_c24")
-    parts, joints, centres = [], [], []
+    parts, joints = [], []
     # every frame's profile is the same (one radius, one thickness): one rib, made once and placed
     # in every frame, its pieces centred on the frame's plane and its fish plates on one face
     rib = make_rib(spec, 0, "rib")
     protos = [_prototype(spec, piece, () if piece.plate else rib.slots, t_ply,
                          t_ply / 2.0 if piece.plate else -t_ply / 2.0, f"rib {piece.id}") for piece in rib.pieces]
-    for i, (p, tang, n) in enumerate(zip(P, T, N)):
+    for i, (p, n) in enumerate(zip(P, N)):
         where = _frame_location(p, n)
         for piece, proto in zip(rib.pieces, protos):
             pid = f"rib-{i + 1:03d}" + piece.id[3:]
@@ -186,9 +175,6 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict]:
                 "thickness_mm": t_ply, "area_m2": area, "mass_kg": area * t_ply / 1000.0 * rho_ply, "count": 1},
                 colour=tables.colour("rib"), fabrication={"outline": piece.outline, "material": ribs.material,
                                                           "frame": i, "angles_rad": piece.angles}))
-        centres.append(place(p, n, arc_point(spec, spec.r_out - spec.batten_height / 2.0, rib.slots)))
-        if not rib.slots:
-            raise InputError("ribs: a rib has no slot for a batten; give a closer batten spacing")
     k = len(centres)
     wb, hb = ribs.batten_width_mm, ribs.batten_height_mm
     for i in range(k):
@@ -205,18 +191,9 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict]:
                 "cut_length_mm": float(np.linalg.norm(seats[1] - seats[0], axis=1).max()),
                 "mitre_a_deg": mitres[0], "mitre_b_deg": mitres[1],
                 "mass_kg": solid.volume / 1e9 * timber.density_kg_m3, "count": 1}, colour=tables.colour("batten")))
-            for r, q in ((i, a), (j, b)):
-                joints.append(Joint(bid, _piece_at(parts, r, rib.slots[s]), "bolt", tuple(q)))
+            held = rib.piece_at(rib.slots[s]).id[3:]  # the same piece of every frame's rib
+            joints += [Joint(bid, f"rib-{r + 1:03d}{held}", "bolt", tuple(q)) for r, q in ((i, a), (j, b))]
     return parts, joints, {"ribs": k, "slots_per_rib": len(centres[0]), "rib_spec": spec,
                            "slot_clearance_mm": spec.slot_clearance, "slot_depth_extra_mm": spec.slot_depth_extra,
                            "batten_askew_deg": math.degrees(phi)}
 
-
-def _piece_at(parts, frame: int, angle: float) -> str:
-    """The rib piece of ``frame`` whose angles hold ``angle``."""
-    for p in parts:
-        if p.family == "rib" and p.fabrication["frame"] == frame:
-            a0, a1 = p.fabrication["angles_rad"]
-            if a0 <= angle <= a1:
-                return p.id
-    raise InputError(f"ribs: frame {frame} has no piece at {math.degrees(angle):.1f} degrees")

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import GeometryError, InputError
 
-__all__ = ["Rib", "RibPiece", "RibSpec", "arc_point", "batten_stations", "make_rib", "place"]
+__all__ = ["Rib", "RibPiece", "RibSpec", "arc_point", "batten_stations", "make_rib", "place", "slot_axes", "slot_shape"]
 
 #: The ribs' arcs are drawn as chords this long (mm) at most; the flat patterns fit them back
 #: with arcs.
@@ -111,6 +111,10 @@ class Rib:
     pieces: tuple[RibPiece, ...]
     slots: tuple[float, ...]
 
+    def piece_at(self, angle: float) -> RibPiece:
+        """The piece of the rib (not a plate) that holds ``angle``."""
+        return next(p for p in self.pieces if not p.plate and p.angles[0] <= angle <= p.angles[1])
+
 
 def arc_point(spec: RibSpec, rad: float, th) -> np.ndarray:
     """Points (n, 2) of the frame's plane at radius ``rad`` about the riding arc's centre, at
@@ -131,25 +135,37 @@ def _band(spec: RibSpec, a: float, b: float):
     return Polygon(ring).intersection(box(-big, -big, big, -spec.deck_depth))
 
 
+def slot_axes(angle: float) -> tuple[np.ndarray, np.ndarray]:
+    """At a slot's angle, in the frame's plane: the radial direction outward (away from the
+    arc's centre) and the arc's direction towards the bottom."""
+    return np.array([-math.cos(angle), -math.sin(angle)]), np.array([math.sin(angle), -math.cos(angle)])
+
+
+def slot_shape(spec: RibSpec, angle: float, beyond: float) -> tuple[np.ndarray, np.ndarray]:
+    """A slot as it is cut (frame plane, mm): its rectangle's corners (4, 2), reaching
+    ``beyond`` mm past the outer edge so it opens cleanly, and the centres (2, 2) of its
+    dog-bones, circles of the bit's radius: the bit driven into each inner corner until its
+    circle meets it."""
+    w, h, rho = spec.batten_width + spec.slot_clearance, spec.batten_height + spec.slot_depth_extra, spec.bit_radius
+    radial, tang = slot_axes(angle)
+    mouth = arc_point(spec, spec.r_out, [angle])[0]
+    bottom = mouth - h * radial
+    far = mouth + beyond * radial
+    corners = np.array([bottom - w / 2 * tang, bottom + w / 2 * tang, far + w / 2 * tang, far - w / 2 * tang])
+    centres = np.array([bottom + sgn * w / 2 * tang - rho / math.sqrt(2.0) * (sgn * tang - radial) for sgn in (-1.0, 1.0)])
+    return corners, centres
+
+
 def _slots(spec: RibSpec, angles):
     """The slots' and dog-bones' shapes (to take from the band)."""
     from shapely.geometry import Point, Polygon
     from shapely.ops import unary_union
 
-    w, h, rho = spec.batten_width + spec.slot_clearance, spec.batten_height + spec.slot_depth_extra, spec.bit_radius
     out = []
     for s in angles:
-        radial = np.array([-math.cos(s), -math.sin(s)])  # outward, away from the arc's centre
-        tang = np.array([math.sin(s), -math.cos(s)])  # along the arc, towards the bottom
-        mouth = arc_point(spec, spec.r_out, [s])[0]
-        bottom = mouth - h * radial
-        far = 2.0 * radial  # past the outer edge, so the slot opens cleanly
-        corners = [bottom - w / 2 * tang, bottom + w / 2 * tang, mouth + w / 2 * tang + far, mouth - w / 2 * tang + far]
+        corners, centres = slot_shape(spec, s, 2.0)
         out.append(Polygon(corners))
-        for sgn in (-1.0, 1.0):  # the bit driven into each inner corner until its circle meets it
-            c = bottom + sgn * w / 2 * tang
-            centre = c - rho / math.sqrt(2.0) * (sgn * tang - radial)
-            out.append(Point(*centre).buffer(rho, quad_segs=16))
+        out += [Point(*c).buffer(spec.bit_radius, quad_segs=16) for c in centres]
     return unary_union(out)
 
 
