@@ -143,7 +143,12 @@ def fill_sheet(order: Sequence[str], shapes: dict[str, list[Profile]], rules: Sh
     # the skyline: the highest point in each column; an empty column rests a part on the margin
     sky = np.full(n_cols, m - s)
     placed = []
+    # the skyline only rises, so a shape that fits nowhere now fits nowhere later on this
+    # sheet: parts of the same shape (one list of profiles) are passed over without a look
+    full = set()
     for pid in order:
+        if id(shapes[pid]) in full:
+            continue
         padded = np.pad(sky, reach, constant_values=-np.inf)
         near = sliding_window_view(padded, 2 * reach + 1).max(axis=1)
         floor = np.maximum(near, m)
@@ -165,6 +170,7 @@ def fill_sheet(order: Sequence[str], shapes: dict[str, list[Profile]], rules: Sh
             if best is None or score[i] < best[0]:
                 best = (score[i], prof, i, float(dy[i]))
         if best is None:
+            full.add(id(shapes[pid]))
             continue
         _, prof, i, dy = best
         sky[i:i + prof.columns] = np.maximum(sky[i:i + prof.columns], prof.up + dy)

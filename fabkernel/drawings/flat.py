@@ -14,7 +14,8 @@ Lengths mm.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections import OrderedDict
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -262,16 +263,36 @@ def _rigid(angle: float, dx: float, dy: float) -> np.ndarray:
     return np.array([[c, -s, dx], [s, c, dy], [0.0, 0.0, 1.0]])
 
 
+#: Flat patterns made lately, by their outline, cuts, holes, bend lines, material and thickness:
+#: parts alike (the ribs of a bowl) are fitted once (:func:`outline_flat`).
+_MADE: "OrderedDict[tuple, FlatPart]" = OrderedDict()
+_MADE_MAX = 256
+
+
 def outline_flat(part_id: str, material: str, thickness: float, ring, *, cuts=(), holes=(), hole_diameter=0.0,
                  bend_lines=()) -> FlatPart:
     """The flat pattern of a part from its outline in its own plane (points, mm), its inner
     cuts, holes and bend lines: the outline fitted with arcs, the id engraved in its largest
     inscribed circle, all turned so that the outline's smallest box lies along x from the
-    origin."""
+    origin. A part with the same outline, cuts, holes and bends as one made lately is that
+    pattern under its own id."""
+    ring = np.asarray(ring, float)
+    key = (material, float(thickness), ring.shape, ring.tobytes(), tuple(np.asarray(c, float).tobytes() for c in cuts),
+           np.asarray(holes, float).tobytes(), float(hole_diameter), repr(bend_lines))
+    if key in _MADE:
+        _MADE.move_to_end(key)
+        return replace(_MADE[key], id=part_id, source=part_id, text=part_id)
+    made = _outline_flat(part_id, material, thickness, ring, cuts, holes, hole_diameter, bend_lines)
+    _MADE[key] = made
+    while len(_MADE) > _MADE_MAX:
+        _MADE.popitem(last=False)
+    return made
+
+
+def _outline_flat(part_id, material, thickness, ring, cuts, holes, hole_diameter, bend_lines) -> FlatPart:
     from shapely import maximum_inscribed_circle, minimum_rotated_rectangle
     from shapely.geometry import Polygon
 
-    ring = np.asarray(ring, float)
     rect = np.asarray(minimum_rotated_rectangle(Polygon(ring)).exterior.coords)[:4]
     e1, e2 = rect[1] - rect[0], rect[2] - rect[1]
     long_side = e1 if np.linalg.norm(e1) >= np.linalg.norm(e2) else e2
@@ -309,14 +330,14 @@ def panel_flat(part) -> FlatPart:
 
 
 def rib_flat(part) -> FlatPart:
-    """The flat pattern of a formwork rib or fish plate (its ``fabrication["outline"]``, in
+    """The flat pattern of a formwork rib's piece (its ``fabrication["outline"]``, in
     the frame's plane)."""
     return outline_flat(part.id, part.fabrication["material"], float(part.quantities["thickness_mm"]),
                         part.fabrication["outline"])
 
 
 #: Part families cut flat, and how each becomes a FlatPart
-FLAT_FAMILIES = {"panel": panel_flat, "rib": rib_flat, "rib_plate": rib_flat}
+FLAT_FAMILIES = {"panel": panel_flat, "rib": rib_flat}
 
 
 def flat_parts(model) -> list[FlatPart]:

@@ -163,7 +163,14 @@ class _Drop(SeedSearch):
         from .drop import profiles
 
         super().__init__(parts, rules, deadline)
-        self.shapes = {p.id: profiles(p, rules) for p in parts}
+        # parts of one outline (the ribs of a bowl are alike) share one list of profiles
+        made: dict[bytes, list] = {}
+        self.shapes = {}
+        for p in parts:
+            key = p.outline.points.tobytes() + p.outline.bulges.tobytes()
+            if key not in made:
+                made[key] = profiles(p, rules)
+            self.shapes[p.id] = made[key]
 
     def search(self, seed: int):
         from .drop import drop_sheets
