@@ -86,8 +86,9 @@ class Part(FrozenMappings):
 #: the id a Joint gives the ground a footing bears on
 GROUND = "ground"
 #: kinds of joint: welded in the shop or on site, sliding (a telescopic footing, clamped), bearing
-#: (a plate on its foundation), bolted (a sheet to the fins welded on its tube)
-JOINT_KINDS = ("weld", "slide", "bears", "bolt")
+#: (a plate on its foundation), bolted (a sheet to the fins welded on its tube), screwed (a timber
+#: batten in a rib's slot), a puzzle joint (two plywood pieces of one rib locked together)
+JOINT_KINDS = ("weld", "slide", "bears", "bolt", "screw", "puzzle")
 
 
 @dataclass(frozen=True)

@@ -57,8 +57,7 @@ def test_every_output_is_written_and_the_step_holds_every_part(bowl):
     assert sorted(solids) == sorted(r["id"] for r in bom) == sorted(p.id for p in build.model.parts)
     assert all(s.is_valid and len(s.solids()) == 1 for s in solids.values())
     fam = {r["id"]: r["family"] for r in bom}
-    assert sorted(set(fam.values())) == ["batten", "concrete_deck", "concrete_shell", "coping", "rib", "rib_plate",
-                                         "splice_sleeve"]
+    assert sorted(set(fam.values())) == ["batten", "concrete_deck", "concrete_shell", "coping", "rib", "splice_sleeve"]
     for png in ("preview.png", "plan.png", "section.png"):
         img = mpimg.imread(out / png)
         assert img.shape[0] > 400 and img.shape[1] > 600 and img[..., :3].std() > 0.05, png  # drawn, not blank
@@ -318,10 +317,10 @@ def _dxf_polygon(path: Path):
     return max(rings, key=lambda p: p.area)
 
 
-def test_the_ribs_cut_sheets_hold_every_rib_and_plate_as_the_bom_counts_them(bowl):
+def test_the_ribs_cut_sheets_hold_every_rib_piece_as_the_bom_counts_them(bowl):
     build, out, _, solids = bowl
     bom = {r["id"]: r for r in _rows(out / "bom.csv")}
-    flat = sorted(i for i, r in bom.items() if r["family"] in ("rib", "rib_plate"))
+    flat = sorted(i for i, r in bom.items() if r["family"] == "rib")
     assert len(flat) == build.model.meta["ribs"] * len(
         [p for p in build.model.parts if p.id.startswith("rib-001")])
     assert sorted(p.stem for p in (out / "dxf" / "parts").glob("*.dxf")) == flat
@@ -345,8 +344,13 @@ def test_the_ribs_cut_sheets_hold_every_rib_and_plate_as_the_bom_counts_them(bow
 def test_the_ribs_stand_under_the_deck_and_the_battens_sit_in_their_slots(bowl):
     build, out, _, solids = bowl
     deck = build.project.section("bowl").deck_depth_mm
-    ribs = [p.id for p in build.model.parts if p.family in ("rib", "rib_plate")]
+    ribs = [p.id for p in build.model.family("rib")]
     assert max(solids[i].bounding_box().max.Z for i in ribs) <= -deck + 1e-6
+    # on their base line, under the shell's foot
+    spec = build.model.meta
+    base = -(build.project.section("bowl").radius_mm + build.project.section("bowl").thickness_mm
+             + build.project.section("ribs").base_mm)
+    assert min(solids[i].bounding_box().min.Z for i in ribs) == pytest.approx(base, abs=1e-3)
     battens = [p.id for p in build.model.family("batten")]
     assert len(battens) == build.model.meta["ribs"] * build.model.meta["battens_per_bay"]
     by_batten: dict[str, list[str]] = {}
@@ -358,7 +362,7 @@ def test_the_ribs_stand_under_the_deck_and_the_battens_sit_in_their_slots(bowl):
         assert len(held) == 2
         # in both ribs' slots, sharing no wood with them: on the slot's bottom, or where the
         # batten runs askew of the rib, within the slot's widening (packed on site)
-        room = max(build.model.meta["slot_clearance_mm"], build.model.meta["slot_depth_extra_mm"])
+        room = max(spec["slot_width_mm"] - 18.0, spec["slot_depth_mm"] - build.project.section("ribs").batten_height_mm)
         for rid in held:
             assert solids[bid].distance_to(solids[rid]) <= room + 0.05
             common = solids[bid].intersect(solids[rid])
@@ -370,3 +374,84 @@ def test_the_ribs_stand_under_the_deck_and_the_battens_sit_in_their_slots(bowl):
         longest = max(e.length for e in solids[bid].edges())
         assert float(bom[bid]["cut_length_mm"]) >= longest - 0.1
         assert float(bom[bid]["mass_kg"]) == pytest.approx(solids[bid].volume / 1e9 * 420.0, abs=0.006)  # 0.01 kg
+
+
+def _shell_hits(shell, origin, direction) -> list[float]:
+    """Distances from ``origin`` along ``direction`` at which the line crosses the read-back
+    shell's faces (OCC's curve-surface intersection)."""
+    from OCP.BRepIntCurveSurface import BRepIntCurveSurface_Inter
+    from OCP.gp import gp_Dir, gp_Lin, gp_Pnt
+
+    inter = BRepIntCurveSurface_Inter()
+    inter.Init(shell.wrapped, gp_Lin(gp_Pnt(*map(float, origin)), gp_Dir(*map(float, direction))), 1e-7)
+    hits = []
+    while inter.More():
+        if inter.W() > 0:
+            hits.append(inter.W())
+        inter.Next()
+    return sorted(hits)
+
+
+def test_every_rib_stands_on_the_shells_back_and_outside_the_shell(bowl):
+    """For ribs round the lip, read back: each curved edge of the rib (the circles on its two
+    faces) is met by the shell's section in its plane within 1 mm: lines from the circle's centre
+    through points of the edge cross the shell's riding face and its back, and the back is
+    where the edge is (never beyond it: no concrete in the rib)."""
+    build, out, _, solids = bowl
+    bowl_spec = build.project.section("bowl")
+    r_in = bowl_spec.radius_mm + bowl_spec.thickness_mm
+    k = build.model.meta["ribs"]
+    checked = 0
+    for i in range(1, k + 1, max(k // 6, 1)):
+        for pid in (p.id for p in build.model.family("rib") if p.id.startswith(f"rib-{i:03d}-")):
+            edges = [e for e in solids[pid].edges() if e.geom_type.name == "CIRCLE" and abs(e.radius - r_in) < 1.0]
+            assert edges, pid
+            for e in edges:
+                c = e.arc_center
+                for s in (0.1, 0.5, 0.9):
+                    p = e.position_at(s)
+                    d = p - c
+                    hits = _shell_hits(solids["shell"], (c.X, c.Y, c.Z), (d.X, d.Y, d.Z))
+                    assert len(hits) >= 2, (pid, hits)
+                    assert hits[0] == pytest.approx(bowl_spec.radius_mm, abs=1.0)  # the riding face
+                    assert d.length - 1.0 <= hits[1] <= d.length + 1e-3, (pid, hits[1], d.length)  # the back, at the rib
+                    checked += 1
+    assert checked >= 6 * 2 * 3
+
+
+def test_the_battens_stay_out_of_the_shell_set_down_as_the_bom_says(bowl):
+    """Every corner and edge point of sampled battens, read back, lies outside the shell (OCC's
+    classifier), and the nearest of them comes within the bom's set-down of the shell's back."""
+    from OCP.BRepClass3d import BRepClass3d_SolidClassifier
+    from OCP.TopAbs import TopAbs_IN
+    from OCP.gp import gp_Pnt
+
+    build, out, _, solids = bowl
+    meta = json.loads((out / "bom.json").read_text())["meta"]
+    shell = solids["shell"]
+    classifier = BRepClass3d_SolidClassifier(shell.wrapped)
+    battens = [p.id for p in build.model.family("batten")]
+    for bid in battens[:: max(len(battens) // 8, 1)]:
+        for e in solids[bid].edges():
+            for s in np.linspace(0.0, 1.0, 9):
+                p = e.position_at(s)
+                classifier.Perform(gp_Pnt(p.X, p.Y, p.Z), 1e-6)
+                assert classifier.State() != TopAbs_IN, (bid, p)
+    assert 0.0 < meta["batten_set_down_mm"] <= 0.1 * build.project.section("bowl").thickness_mm
+
+
+def test_the_ribs_dxf_files_audit_clean_in_mm_with_closed_outlines_only(bowl):
+    from ezdxf import recover
+
+    build, out, _, _ = bowl
+    files = sorted((out / "dxf" / "parts").glob("rib-*.dxf"))[::20] + sorted((out / "dxf").glob("sheet-*.dxf"))[::10]
+    assert files
+    for path in files:
+        doc, auditor = recover.readfile(path)
+        assert not auditor.has_errors and not auditor.has_fixes, path
+        assert doc.header["$INSUNITS"] == 4
+        msp = doc.modelspace()
+        assert {e.dxftype() for e in msp} <= {"LWPOLYLINE", "CIRCLE", "TEXT"}, path
+        assert all(e.closed for e in msp.query("LWPOLYLINE")), path
+        ids = [t.dxf.text for t in msp.query("TEXT")]
+        assert ids and all(t.startswith("rib-") for t in ids)  # each piece engraved with its id

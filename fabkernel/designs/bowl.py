@@ -114,7 +114,7 @@ def _validate(project: Project) -> list[str]:
     if rep.slice_mm >= rep.depth_mm:
         problems.append(f"[repulsion] slice_mm = {rep.slice_mm:g} must be less than depth_mm = {rep.depth_mm:g}: "
                         "a slice under the deepest point cuts nothing")
-    return problems + bowl_formwork.validate(project.section("ribs"))
+    return problems + bowl_formwork.validate(project.section("ribs"), project.section("bowl").deck_width_mm)
 
 
 def roll_radius(section: str) -> float:
@@ -227,10 +227,10 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
             colour=tables.colour("coping"), fabrication={"roll_table": rows, "chain": piece}))
     splices = coping_splices(coping, ids)
     parts += [s.sleeve for s in splices]
-    forms, form_joints, form_meta = progress.stage("parts: plywood ribs slotted for the battens, battens",
+    forms, form_joints, form_meta, findings = progress.stage("parts: plywood ribs slotted for the battens, battens",
                                                    lambda: bowl_formwork.formwork(project, lip_dc, shell))
     parts += forms
-    findings = [Finding.of("bowl.other_loop", measured=o.area, location=o.centroid,
+    findings += [Finding.of("bowl.other_loop", measured=o.area, location=o.centroid,
                            advice=f"{'an island inside' if o.inner else 'a hollow beside'} the lip, not built")
                 for o in others]
     findings += [Finding.of("bowl.lip_forced", measured=f.max_dev, limit=bowl.lip_tol_mm, parts=("shell",),
@@ -262,8 +262,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
         "ribs": form_meta["ribs"],
         "battens_per_bay": form_meta["slots_per_rib"],
         "batten_askew_deg": form_meta["batten_askew_deg"],
-        "slot_clearance_mm": form_meta["slot_clearance_mm"],
-        "slot_depth_extra_mm": form_meta["slot_depth_extra_mm"],
+        **{key: form_meta[key] for key in ("rib_pieces", "slot_width_mm", "slot_depth_mm", "batten_set_down_mm")},
     }, joints)
     return Build(project, model, tuple(findings), dict(progress.times), {
         "curves": curves, "motion": motion, "grid": grid, "lip_loop": lip, "other_loops": tuple(others), "lip": lip_dc,

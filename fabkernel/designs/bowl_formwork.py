@@ -1,85 +1,108 @@
 """The bowl's formwork stage (thesis 4.3.4, Fig. 155): plywood ribs in frames across the wall,
-every ``[ribs] spacing_mm`` along the lip, and the timber battens between neighbouring ribs, as
-Parts (the ribs' pieces and fish plates cut flat, nested by the drawings' nester into the DXF
-cut sheets). The rules are in :mod:`fabkernel.parts.ribs`."""
+every ``[ribs] spacing_mm`` along the lip, and the timber battens that join neighbouring ribs
+along their curved edges, on which the concrete is laid, as Parts (the ribs' pieces cut flat,
+nested by the drawings' nester into the DXF cut sheets). The rules are in
+:mod:`fabkernel.parts.ribs`."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .. import tables
+from ..findings import Finding, Severity
 from ..model import Joint, Part
 
 __all__ = ["RibsSpec", "formwork", "validate"]
 
+#: Between two ribs, the straight battens are measured against the shell's back at this many
+#: places (shares of the bay) to set them down clear of it.
+BAY_SAMPLES = (0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)
+#: The battens may be set down under the ribs' edges at most this share of the shell's
+#: thickness (rule bowl.batten_set_down): the concrete is as much thicker at the ribs.
+SET_DOWN_SHARE = 0.1
+
 
 @dataclass(frozen=True)
 class RibsSpec:
-    #: a plywood of tables/sheet_materials.csv
+    #: a plywood of tables/sheet_materials.csv; the battens are strips as thick as it
     material: str = "plywood_18"
     #: ribs along the lip this far apart
     spacing_mm: float = 600.0
-    #: the rib's depth behind the shell
-    depth_mm: float = 200.0
-    #: the battens joining the ribs (sawn timber, EN 338), and how far apart along a rib
-    batten_width_mm: float = 45.0
+    #: how far the rib reaches behind the wall's back, under the deck
+    back_mm: float = 200.0
+    #: the base line the ribs stand on, this far under the shell at the arc's foot
+    base_mm: float = 120.0
+    #: the battens' depth (on edge in the slots), and how far apart along a rib's curved edge
     batten_height_mm: float = 70.0
     batten_spacing_mm: float = 600.0
-    #: the router bit's radius the slots' dog-bones take
+    #: a slot is this much wider than the plywood is thick
+    fit_clearance_mm: float = 1.0
+    #: the router bit's radius the slots' dog-bones and the joints' rounds take
     bit_radius_mm: float = 3.0
-    #: the fish plates over a rib's joints
-    plate_length_mm: float = 400.0
 
 
-def validate(spec: RibsSpec) -> list[str]:
+def validate(spec: RibsSpec, deck_width_mm: float) -> list[str]:
     if spec.material not in tables.sheet_materials():
         return [f"[ribs] material = {spec.material!r} must be one of {', '.join(sorted(tables.sheet_materials()))} "
                 "(tables/sheet_materials.csv)"]
+    if spec.back_mm > deck_width_mm:
+        return [f"[ribs] back_mm = {spec.back_mm:g} reaches past the deck ([bowl] deck_width_mm = {deck_width_mm:g}): "
+                "the ribs' tops stand under the deck"]
     return []
 
 
-def _frames(lip, shell, spacing: float):
+def _frames(lip, shell, count: int, shift: float = 0.0):
     from ..forms.transition import frames_at, lip_edge
 
-    edge = lip_edge(lip)
-    n = max(int(math.ceil(float(edge.length) / spacing)), 8)
-    return frames_at(edge, np.arange(n) / n, shell.frames.sign)
+    return frames_at(lip_edge(lip), (np.arange(count) + shift) / count, shell.frames.sign)
 
 
-def _prototype(spec, piece, slots, thickness: float, offset: float, who: str):
-    """A rib piece as a solid in its frame's own axes (x inward, y up, z along the lip), exact:
-    the band's arcs and ends extruded ``thickness`` along z from ``offset``, less its slots and
-    their dog-bones. Every frame's rib is this, placed (:func:`_frame_location`)."""
+def _prototype(spec, profile, sides, piece, index: int, thickness: float, who: str):
+    """A rib piece as a solid in its frame's own axes (x inward, y up, z along the lip),
+    centred on the frame's plane: the profile's exact arc and lines, less its slots and their
+    dog-bones, within its joints' sides (:func:`fabkernel.parts.ribs.joint_sides`), extruded
+    ``thickness``. Every frame's rib is this, placed (:func:`_frame_location`)."""
     from build123d import Edge, Face, Polyline, Solid, Vector, Wire
 
     from ..parts import checked_solid
-    from ..parts.ribs import arc_point, slot_shape
+    from ..parts.ribs import JOINT_CLEARANCE_MM, arc_point, slot_shape
 
-    a0, a1 = piece.angles
-    top = abs(a0 - spec.angles()[0]) < 1e-12
-    t_in = math.asin(spec.deck_depth / spec.r_in) if top else a0
-    t_out = math.asin(spec.deck_depth / spec.r_out) if top else a0
-    v = lambda q: Vector(float(q[0]), float(q[1]), offset)  # noqa: E731
+    z0 = -thickness / 2.0
+    v = lambda q: Vector(float(q[0]), float(q[1]), z0)  # noqa: E731
 
-    def arc(rad, x0, x1):
-        pts = arc_point(spec, rad, [x0, 0.5 * (x0 + x1), x1])
-        return Edge.make_three_point_arc(v(pts[0]), v(pts[1]), v(pts[2]))
+    def polygon(ring):
+        return Solid.extrude(Face(Wire(Polyline(*[v(q) for q in ring], close=True))), Vector(0.0, 0.0, thickness))
 
-    i0, i1 = arc_point(spec, spec.r_in, [t_in, a1])
-    o0, o1 = arc_point(spec, spec.r_out, [t_out, a1])
-    wire = Wire([arc(spec.r_in, t_in, a1), Edge.make_line(v(i1), v(o1)), arc(spec.r_out, a1, t_out),
-                 Edge.make_line(v(o0), v(i0))])
+    a, b = spec.angles()
+    top = arc_point(spec, spec.r_in, [a, 0.5 * (a + b), b])
+    corners = [(spec.u_back, -spec.deck_depth), tuple(top[0]), tuple(top[2]), (spec.radius, spec.z_base),
+               (spec.u_back, spec.z_base)]
+    wire = Wire([Edge.make_line(v(corners[0]), v(corners[1])), Edge.make_three_point_arc(v(top[0]), v(top[1]), v(top[2])),
+                 Edge.make_line(v(corners[2]), v(corners[3])), Edge.make_line(v(corners[3]), v(corners[4])),
+                 Edge.make_line(v(corners[4]), v(corners[0]))])
     solid = Solid.extrude(Face(wire), Vector(0.0, 0.0, thickness))
-    for sa in (x for x in slots if a0 < x < a1):
-        corners, centres = slot_shape(spec, sa, 5.0)
-        cut = Solid.extrude(Face(Wire(Polyline(*[v(q) for q in corners], close=True))), Vector(0.0, 0.0, thickness))
+    lo, hi = piece.angles
+    for sa in (x for x in _slot_angles(spec) if lo <= x <= hi):
+        rect, centres = slot_shape(spec, sa, 5.0)
+        cut = polygon(rect)
         for c in centres:
-            cut = cut.fuse(Solid.make_cylinder(spec.bit_radius, thickness).moved(_shift(c, offset)))
+            cut = cut.fuse(Solid.make_cylinder(spec.bit_radius, thickness).moved(_shift(c, z0)))
         solid = solid.cut(cut)
+    if index < len(sides):
+        solid = solid & polygon(np.asarray(sides[index].exterior.coords)[:-1])
+    if index > 0:
+        grown = sides[index - 1].buffer(JOINT_CLEARANCE_MM, quad_segs=8)
+        solid = solid.cut(polygon(np.asarray(grown.exterior.coords)[:-1]))
     return checked_solid(solid, who, "plywood")
+
+
+def _slot_angles(spec):
+    from ..parts.ribs import batten_stations
+
+    return batten_stations(spec)
 
 
 def _shift(c, z):
@@ -96,14 +119,15 @@ def _frame_location(point, inward):
     return Location(Plane(Vector(*map(float, point)), Vector(*map(float, n)), Vector(float(n[1]), float(-n[0]), 0.0)))
 
 
-def _seat(spec, point, inward, angle: float, w: float, h: float) -> np.ndarray:
-    """The batten's section where it sits in a rib's slot (4, 3): on the slot's bottom, centred
-    in its width, in the rib's mid-plane."""
+def _seat(spec, point, inward, angle: float, w: float, h: float, set_down: float) -> np.ndarray:
+    """The batten's section where it sits in a rib's slot (4, 3), in the rib's mid-plane: centred
+    in the slot's width, its face ``set_down`` under the curved edge (the slot is deeper still by
+    what the batten's twist across the rib's thickness takes)."""
     from ..parts.ribs import arc_point, place, slot_axes
 
     radial, tang = slot_axes(angle)
-    bottom = arc_point(spec, spec.r_out - spec.batten_height, [angle])[0]
-    q = [bottom - w / 2 * tang, bottom + w / 2 * tang, bottom + w / 2 * tang + h * radial, bottom - w / 2 * tang + h * radial]
+    bottom = arc_point(spec, spec.r_in + set_down + h, [angle])[0]
+    q = [bottom - w / 2 * tang, bottom + w / 2 * tang, bottom + w / 2 * tang - h * radial, bottom - w / 2 * tang - h * radial]
     return place(point, inward, np.array(q))
 
 
@@ -135,65 +159,134 @@ def _askew(pts, T) -> float:
     return worst
 
 
-def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict]:
-    """The ribs (pieces and fish plates) and battens under the shell round ``lip``."""
-    from ..parts.ribs import SLOT_CLEARANCE_MM, RibSpec, arc_point, batten_stations, make_rib, place
+def _excursions(spec, P, N, T, slots, w: float, h: float, set_down: float) -> tuple[float, float]:
+    """How far (mm) the battens' corners pass beyond their seats where they cross the ribs'
+    faces (half the plywood's thickness either side of a rib's plane, the batten askew or
+    twisted there): the most sideways beyond half the batten's width, and the most beyond its
+    seat's bottom, over every batten at both its ends."""
+    from ..parts.ribs import slot_axes
+
+    k = len(P)
+    half = spec.sheet_thickness / 2.0
+    side = depth = 0.0
+    for s, th in enumerate(slots):
+        radial, tang = slot_axes(th)
+        seats = [_seat(spec, P[r], N[r], th, w, h, set_down) for r in range(k)]
+        for i in range(k):
+            j = (i + 1) % k
+            a, b = seats[i], seats[j]
+            for r, own in ((i, a), (j, b)):
+                up = np.array([0.0, 0.0, 1.0])
+                rad3 = radial[0] * N[r] + radial[1] * up
+                tan3 = tang[0] * N[r] + tang[1] * up
+                centre = own.mean(axis=0)
+                for off in (-half, half):
+                    d = b - a
+                    t = (float((P[r] + off * T[r] - a[0]) @ T[r]) - (a - a[0]) @ T[r]) / (d @ T[r])
+                    x = a + t[:, None] * d - centre  # the four long edges where they cross the rib's face
+                    side = max(side, float(np.abs(x @ tan3).max()) - w / 2.0)
+                    depth = max(depth, float((x @ rad3).max()) - h / 2.0)
+    return side, depth
+
+
+def _reach_into_shell(spec, lip, shell, P, N, slots) -> tuple[float, np.ndarray]:
+    """How far (mm) a straight batten whose face is flush with the curved edges of the two ribs
+    it joins reaches into the shell's back between them, at most over every bay and slot, and
+    where: the face's centre line against the exact back in frames across the bay."""
+    from ..parts.ribs import arc_point, place
+
+    k = len(P)
+    up = np.array([0.0, 0.0, 1.0])
+    face = [place(p, n, arc_point(spec, spec.r_in, slots)) for p, n in zip(P, N)]
+    worst, where = 0.0, P[0]
+    for f in BAY_SAMPLES:
+        Pm, Tm, Nm = _frames(lip, shell, k, f)
+        for i in range(k):
+            a, b = face[i], face[(i + 1) % k]
+            for s, th in enumerate(slots):
+                q = place(Pm[i], Nm[i], arc_point(spec, spec.r_in, [th]))[0]
+                radial = -math.cos(th) * Nm[i] - math.sin(th) * up
+                d = b[s] - a[s]
+                x = a[s] + float((Pm[i] - a[s]) @ Tm[i]) / float(d @ Tm[i]) * d
+                if -float((x - q) @ radial) > worst:
+                    worst, where = -float((x - q) @ radial), q
+    return worst, where
+
+
+def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[Finding]]:
+    """The ribs' pieces and the battens under the shell round ``lip``, and the finding of how
+    far the battens are set down."""
+    from ..forms.transition import lip_edge
+    from ..parts.ribs import RibSpec, arc_point, joint_sides, make_rib, place, profile_polygon
 
     ribs, bowl, sheets = project.section("ribs"), project.section("bowl"), project.section("sheets")
     row = tables.sheet_materials()[ribs.material]
     t_ply, rho_ply = float(row["thickness_mm"]), float(row["density_kg_m3"])
-    spec = RibSpec(bowl.radius_mm, bowl.thickness_mm, ribs.depth_mm, bowl.deck_depth_mm, ribs.batten_width_mm,
-                   ribs.batten_height_mm, ribs.batten_spacing_mm, ribs.bit_radius_mm, ribs.plate_length_mm,
-                   (sheets.length_mm, sheets.width_mm, sheets.margin_mm))
-    P, T, N = _frames(lip, shell, ribs.spacing_mm)
-    # each rib's battens' centres in its slots (the slots' angles depend on neither clearance)
-    slots = batten_stations(spec)
-    centres = [place(p, n, arc_point(spec, spec.r_out - spec.batten_height / 2.0, slots)) for p, n in zip(P, N)]
+    spec = RibSpec(bowl.radius_mm, bowl.thickness_mm, ribs.back_mm, ribs.base_mm, bowl.deck_depth_mm, t_ply,
+                   ribs.batten_height_mm, ribs.batten_spacing_mm, ribs.bit_radius_mm,
+                   (sheets.length_mm, sheets.width_mm, sheets.margin_mm), ribs.fit_clearance_mm)
+    k = max(int(math.ceil(float(lip_edge(lip).length) / ribs.spacing_mm)), 8)
+    P, T, N = _frames(lip, shell, k)
+    slots = _slot_angles(spec)
+    centres = [place(p, n, arc_point(spec, spec.r_in + spec.batten_height / 2.0, slots)) for p, n in zip(P, N)]
     # a batten crossing a rib askew needs a wider slot: its section is wider in the rib's plane
-    # and it moves sideways across the half thickness it runs in
+    # and it moves sideways across the half thickness it runs in; and a straight batten flush
+    # with the ribs' edges would reach into the shell's back where the lip turns away from it,
+    # so every batten is set down by the most any reaches (and the loft's own deviation)
     phi = _askew(centres, T)
-    w = ribs.batten_width_mm
-    clearance = SLOT_CLEARANCE_MM + w * (1.0 / math.cos(phi) - 1.0) + t_ply * math.tan(phi)
-    from dataclasses import replace
-
-    spec = replace(spec, slot_clearance=math.ceil(clearance * 2.0) / 2.0,
-                   slot_depth_extra=math.ceil(t_ply * math.tan(phi) * 2.0 + 1.0) / 2.0)
+    sink, sink_at = _reach_into_shell(spec, lip, shell, P, N, slots)
+    sink += shell.loft_deviation_mm
+    # (and where a batten crosses a rib's faces, askew and twisted between its two seats, its
+    # corners pass beyond its seat: the slot is widened and deepened by the most any does)
+    set_down = math.ceil(max(sink, 0.0) * 2.0) / 2.0
+    side, twist = _excursions(spec, P, N, T, slots, t_ply, ribs.batten_height_mm, set_down)
+    spec = replace(spec, slot_widening=math.ceil(max(side, 0.0) * 4.0 + 1.0) / 2.0,
+                   slot_depth_extra=set_down + math.ceil(max(twist, 0.0) * 2.0 + 1.0) / 2.0)
     timber = tables.material("timber_c24")
     parts, joints = [], []
-    # every frame's profile is the same (one radius, one thickness): one rib, made once and placed
-    # in every frame, its pieces centred on the frame's plane and its fish plates on one face
+    # every frame's profile is the same (one radius, one thickness): one rib, made once and
+    # placed in every frame
     rib = make_rib(spec, 0, "rib")
-    protos = [_prototype(spec, piece, () if piece.plate else rib.slots, t_ply,
-                         t_ply / 2.0 if piece.plate else -t_ply / 2.0, f"rib {piece.id}") for piece in rib.pieces]
+    body = profile_polygon(spec)
+    sides = joint_sides(spec, body, rib.joints)
+    protos = [_prototype(spec, body, sides, piece, i, t_ply, f"rib {piece.id}") for i, piece in enumerate(rib.pieces)]
     for i, (p, n) in enumerate(zip(P, N)):
         where = _frame_location(p, n)
         for piece, proto in zip(rib.pieces, protos):
             pid = f"rib-{i + 1:03d}" + piece.id[3:]
-            solid = proto.moved(where)
             area = piece.area / 1e6
-            parts.append(Part(pid, "rib_plate" if piece.plate else "rib", row["name"], solid, quantities={
+            parts.append(Part(pid, "rib", row["name"], proto.moved(where), quantities={
                 "thickness_mm": t_ply, "area_m2": area, "mass_kg": area * t_ply / 1000.0 * rho_ply, "count": 1},
                 colour=tables.colour("rib"), fabrication={"outline": piece.outline, "material": ribs.material,
                                                           "frame": i, "angles_rad": piece.angles}))
-    k = len(centres)
-    wb, hb = ribs.batten_width_mm, ribs.batten_height_mm
+        for a_, b_ in zip(rib.pieces, rib.pieces[1:]):
+            joints.append(Joint(f"rib-{i + 1:03d}" + a_.id[3:], f"rib-{i + 1:03d}" + b_.id[3:], "puzzle",
+                                tuple(place(p, n, arc_point(spec, spec.r_in, [a_.angles[1]]))[0])))
+    hb = ribs.batten_height_mm
     for i in range(k):
         j = (i + 1) % k
-        for s in range(len(centres[i])):
-            a, b = centres[i][s], centres[j][s]
+        for s in range(len(slots)):
             bid = f"batten-{i + 1:03d}-{s + 1}"
-            seats = (_seat(spec, P[i], N[i], rib.slots[s], wb, hb), _seat(spec, P[j], N[j], rib.slots[s], wb, hb))
+            seats = tuple(_seat(spec, P[r], N[r], slots[s], t_ply, hb, set_down) for r in (i, j))
             solid = _batten(*seats, bid)
-            d = (b - a) / np.linalg.norm(b - a)
+            d = seats[1].mean(axis=0) - seats[0].mean(axis=0)
+            d /= np.linalg.norm(d)
             mitres = [math.degrees(math.acos(min(1.0, abs(float(d @ t))))) for t in (T[i], T[j])]
-            parts.append(Part(bid, "batten", timber.name, solid, f"{wb:g}x{hb:g}", quantities={
+            parts.append(Part(bid, "batten", timber.name, solid, f"{t_ply:g}x{hb:g}", quantities={
                 # the stock it is cut from: its longest edge, seat corner to seat corner
                 "cut_length_mm": float(np.linalg.norm(seats[1] - seats[0], axis=1).max()),
                 "mitre_a_deg": mitres[0], "mitre_b_deg": mitres[1],
                 "mass_kg": solid.volume / 1e9 * timber.density_kg_m3, "count": 1}, colour=tables.colour("batten")))
-            held = rib.piece_at(rib.slots[s]).id[3:]  # the same piece of every frame's rib
-            joints += [Joint(bid, f"rib-{r + 1:03d}{held}", "bolt", tuple(q)) for r, q in ((i, a), (j, b))]
-    return parts, joints, {"ribs": k, "slots_per_rib": len(centres[0]), "rib_spec": spec,
-                           "slot_clearance_mm": spec.slot_clearance, "slot_depth_extra_mm": spec.slot_depth_extra,
-                           "batten_askew_deg": math.degrees(phi)}
-
+            held = rib.piece_at(slots[s]).id[3:]  # the same piece of every frame's rib
+            joints += [Joint(bid, f"rib-{r + 1:03d}{held}", "screw", tuple(c[s])) for r, c in ((i, centres[i]), (j, centres[j]))]
+    found = Finding.of("bowl.batten_set_down", measured=set_down, limit=SET_DOWN_SHARE * bowl.thickness_mm,
+                       location=sink_at, advice=(
+        f"the straight battens are set this far under the ribs' edges so that none enters the shell's back between "
+        f"ribs {ribs.spacing_mm:g} mm apart: the concrete is as much thicker at the ribs; the set-down goes with the "
+        "square of the ribs' spacing"))
+    if found.measured <= found.limit:
+        found = replace(found, severity=Severity.INFO)
+    return parts, joints, {"ribs": k, "slots_per_rib": len(slots), "rib_spec": spec, "rib_pieces": len(rib.pieces),
+                           "slot_width_mm": spec.slot_width, "slot_depth_mm": spec.slot_depth,
+                           "batten_set_down_mm": set_down, "batten_set_down_at": tuple(map(float, sink_at)),
+                           "batten_askew_deg": math.degrees(phi)}, [found]
