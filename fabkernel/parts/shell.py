@@ -30,7 +30,8 @@ import numpy as np
 from ..errors import GeometryError, InputError
 from ..forms.transition import Frames, frames_at, lip_edge, transition_frames
 
-__all__ = ["Seat", "ShellSolid", "concrete_shell", "deck_slab", "level_faces", "loft_deviation", "riding_faces"]
+__all__ = ["Seat", "ShellSolid", "concrete_shell", "deck_slab", "face_area", "level_faces", "loft_deviation",
+           "riding_faces", "shell_quantities"]
 
 #: Frame spacing is halved at most this many times while the loft strays beyond its tolerance.
 LOFT_REFINEMENTS = 4
@@ -287,6 +288,41 @@ def riding_faces(shell: ShellSolid, solid=None) -> list:
     solid = shell.solid if solid is None else solid
     fr = shell.frames
     return [_riding_face(solid, fr, shell.seat)] + _flat_faces_at(solid, fr.level - fr.radius)
+
+
+def face_area(face, eps: float = 1e-7) -> float:
+    """The area (mm2) of one face by OCC's surface integration to the relative accuracy ``eps``
+    (build123d's ``Face.area``, without it, reads the bowl's flat bottom 0.4 % small)."""
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    props = GProp_GProps()
+    BRepGProp.SurfaceProperties_s(getattr(face, "wrapped", face), props, eps)
+    return float(props.Mass())
+
+
+def shell_quantities(shell: ShellSolid, volume_mm3: float, solid=None) -> dict[str, float]:
+    """The shell's concrete per element, read from its B-rep (``solid``: the shell read back):
+    the transition's riding face and the flat bottom's top (m2), and their volumes (m3).
+
+    The bottom is a slab: the flat face and, a thickness below, the underside, the one face
+    :func:`concrete_shell` makes from the foot edge's copy a thickness down, the loft's face
+    between them straight down; so it is the flat's area times the distance between the two
+    faces (GeometryError if the underside is not the flat's outline). The transition is the
+    rest of ``volume_mm3`` (the solid's volume, measured by the caller)."""
+    solid = shell.solid if solid is None else solid
+    fr = shell.frames
+    ride, flat = riding_faces(shell, solid)[0], max(_flat_faces_at(solid, fr.level - fr.radius), key=face_area)
+    z_under = solid.bounding_box().min.Z
+    under = _flat_faces_at(solid, z_under)
+    a_flat = face_area(flat)
+    if len(under) != 1 or abs(face_area(under[0]) - a_flat) > 1e-6 * a_flat \
+            or np.hypot(*np.subtract(tuple(under[0].center()), tuple(flat.center()))[:2]) > 1e-3:
+        raise GeometryError("bowl shell: the flat bottom's underside is not its top a thickness down")
+    bottom = a_flat * (fr.level - fr.radius - z_under)
+    a_ride = face_area(ride)
+    return {"riding_area_m2": (a_ride + a_flat) / 1e6, "transition_area_m2": a_ride / 1e6, "bottom_area_m2": a_flat / 1e6,
+            "transition_volume_m3": (volume_mm3 - bottom) / 1e9, "bottom_volume_m3": bottom / 1e9}
 
 
 def _outer_wire(face):
