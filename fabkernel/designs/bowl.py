@@ -16,8 +16,8 @@ Stages (each reuses its cached result while its own inputs are unchanged):
 
 The grid's level is the slice depth, so the lip, the deck's top and the coping stand at z = 0
 and the flat bottom at z = -radius. The findings say which loops of the slice were not built,
-where the lip's radius kept it off the slice, and the thesis's Fig. 150 measure: lip points
-nearer the spine's path than half the radius.
+where the lip's radius kept it off the slice, the thesis's Fig. 150 measure (lip points nearer
+the spine's path than half the radius) and the checks of :mod:`fabkernel.checks.bowl`.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import tables
+from ..checks.bowl import bowl_checks
 from ..choreography import ground_track
 from ..errors import InputError
 from ..findings import Finding
@@ -80,6 +81,8 @@ class BowlSpec:
     deck_depth_mm: float = 150.0
     #: the deck's accessible outer edge (EN 14974: at least 3 mm)
     edge_round_mm: float = 10.0
+    #: the ground round the deck, this far under the deck's top (0: the bowl sunk, its deck flush)
+    ground_mm: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -181,7 +184,7 @@ def _flat_reach(lip_dc, tracks: list[np.ndarray], radius: float) -> tuple[np.nda
 def build(project: Project, *, cache: BuildCache | None = None, workers: Workers | None = None,
           progress: Progress | None = None) -> Build:
     from ..parts.coping import coping_splices, make_coping, roll_table
-    from ..parts.shell import Seat, concrete_shell, deck_slab
+    from ..parts.shell import Seat, concrete_shell, deck_slab, shell_quantities
 
     cache = cache if cache is not None else BuildCache()
     workers = workers if workers is not None else Workers(1)
@@ -213,10 +216,11 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     parts = []
     for pid, family, solid, area_key in (("shell", "concrete_shell", shell.solid, "riding_area_m2"),
                                          ("deck", "concrete_deck", deck, "top_area_m2")):
-        vol = mesh_volume(solid)
+        vol = mesh_volume(solid)  # the shell's areas and its transition's and bottom's concrete from its faces
+        q = shell_quantities(shell, vol) if solid is shell.solid else {area_key: _area(solid, family, shell)}
         parts.append(Part(pid, family, concrete.name, solid, quantities={
-            "volume_m3": vol / 1e9, "mass_kg": vol / 1e9 * concrete.density_kg_m3, area_key: _area(solid, family, shell),
-            "count": 1}, colour=tables.colour(family)))
+            "volume_m3": vol / 1e9, "mass_kg": vol / 1e9 * concrete.density_kg_m3, **q, "count": 1},
+            colour=tables.colour(family)))
     ids = [f"coping-{i + 1:02d}" for i in range(len(coping.pieces))]
     steel = tables.material("steel_chs").name
     for pid, piece, solid in zip(ids, coping.pieces, coping.solids):
@@ -243,6 +247,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
     findings += [Finding.of("bowl.flat_reach", measured=float(reach[2][i]), limit=bowl.radius_mm / 2.0, parts=("shell",),
                             location=tuple(reach[0][i]), advice="the lip comes this near the spine's path")
                  for i in np.flatnonzero(short)]
+    findings += bowl_checks(shell, deck, coping.solids, ids, ground_mm=bowl.ground_mm)  # fabkernel.checks.bowl
     joints = [j for s in splices for j in s.joints] + form_joints
     model = Model(project.name, tuple(parts), {
         "design": "bowl",
