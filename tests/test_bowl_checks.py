@@ -109,6 +109,23 @@ def test_a_narrow_deck_over_deep_ground_fails_at_every_division(tight_bowl):
     assert held.severity is Severity.INFO and held.measured == pytest.approx(1000.0)
 
 
+def test_one_metre_out_over_the_bowl_again_falls_to_its_riding_face(ok_bowl, tight_bowl):
+    """Frames turned round, so that 1 m "out" lies inside the bowl: over the tight bowl's flat
+    (900 down) and over the other's transition, 100 mm short of the arc's centre (its arc
+    sqrt(1100^2 - 100^2) down)."""
+    from dataclasses import replace
+
+    from build123d import Box, Location
+
+    far = Box(100.0, 100.0, 10.0).moved(Location((20000.0, 0.0, -5.0)))  # a deck nowhere near
+    for shell, drop in ((tight_bowl, 900.0), (ok_bowl[0], math.sqrt(1100.0**2 - 100.0**2))):
+        fr = shell.frames
+        turned = replace(shell, frames=replace(fr, inward=-fr.inward))
+        (f,) = checks.free_fall(turned, far, ground_mm=5000.0)
+        assert f.severity is Severity.INFO and f.parts == ("shell",)
+        assert f.measured == pytest.approx(drop, abs=2.0) and f.location[2] == pytest.approx(-f.measured)
+
+
 # --- coping -------------------------------------------------------------------------------------
 
 

@@ -29,8 +29,8 @@ from ..findings import Finding, Severity
 from ..parts.coping import FORWARD_RANGE_MM, UPWARD_RANGE_MM
 from ..parts.shell import level_faces, riding_faces
 
-__all__ = ["CopingCut", "arc_radius", "bowl_checks", "coping_cuts", "coping_forward", "coping_od", "coping_upward",
-           "edge_round", "flat_width", "free_fall"]
+__all__ = ["CopingCut", "arc_radius", "bowl_checks", "caliper_width", "coping_cuts", "coping_forward", "coping_od",
+           "coping_upward", "edge_round", "flat_width", "free_fall", "profile_radii", "wire_points"]
 
 #: the flat's border is divided this far apart (mm) for its width across
 FLAT_STEP_MM = 250.0
@@ -52,9 +52,6 @@ ROUND_GRID = (60, 5)
 #: the EN 14974 wall ramp's radius range (mm, thesis 4.3.1 Fig. 142)
 ARC_RANGE_MM = (1000.0, 3000.0)
 
-_Z = np.array([0.0, 0.0, 1.0])
-
-
 def _held(breaches: list[Finding], worst: Finding) -> list[Finding]:
     """The breaches, or where there are none, the worst measure as one ``info`` finding."""
     return breaches if breaches else [replace(worst, severity=Severity.INFO)]
@@ -64,12 +61,11 @@ def _loc(p) -> tuple[float, float, float]:
     return tuple(float(c) for c in p)  # type: ignore[return-value]
 
 
-def wire_points(wire, step: float, with_tangents: bool = False):
+def wire_points(wire, step: float) -> np.ndarray:
     """Points of ``wire`` (a build123d Wire or Edge) about ``step`` mm apart along it (OCC's
-    uniform abscissa), and their unit tangents if asked."""
+    uniform abscissa), (n, 3), once round a closed one."""
     from OCP.BRepAdaptor import BRepAdaptor_CompCurve, BRepAdaptor_Curve
     from OCP.GCPnts import GCPnts_UniformAbscissa
-    from OCP.gp import gp_Pnt, gp_Vec
     from OCP.TopoDS import TopoDS
 
     w = wire.wrapped
@@ -77,16 +73,11 @@ def wire_points(wire, step: float, with_tangents: bool = False):
     length = float(wire.length)
     n = max(int(np.ceil(length / step)), 8)
     ua = GCPnts_UniformAbscissa(curve, n + 1, 1e-6)  # closed: the last point is the first again
-    P, T = [], []
+    P = []
     for k in range(1, ua.NbPoints()):
-        p, v = gp_Pnt(), gp_Vec()
-        curve.D1(ua.Parameter(k), p, v)
+        p = curve.Value(ua.Parameter(k))
         P.append((p.X(), p.Y(), p.Z()))
-        T.append((v.X(), v.Y(), v.Z()))
-    P, T = np.array(P), np.array(T)
-    if not with_tangents:
-        return P
-    return P, T / np.linalg.norm(T, axis=1, keepdims=True)
+    return np.array(P)
 
 
 def _plan_polygon(face):
@@ -175,8 +166,8 @@ def free_fall(shell, deck, *, ground_mm: float, deck_part: str = "deck", shell_p
     """``bowl.free_fall``: at every division of the lip (the shell's frames), the point
     FREE_FALL_REACH_MM out from it in plan (away from the bowl), and the height from the lip
     down to the surface there: the deck's top or the wall's top where the point lies on them
-    (their top faces' outlines), the bowl's riding face where it lies over the bowl again,
-    else the ground ``ground_mm`` under the deck's top."""
+    (their top faces' outlines), the shell's highest face under it where it lies over the bowl
+    again (the riding face), else the ground ``ground_mm`` under the deck's top."""
     from shapely.geometry import Point, Polygon
 
     fr = shell.frames
@@ -190,8 +181,8 @@ def free_fall(shell, deck, *, ground_mm: float, deck_part: str = "deck", shell_p
     for L, n in zip(fr.points, fr.inward):
         q = L[:2] - FREE_FALL_REACH_MM * n[:2]
         where = next(((part, z) for part, poly, z in tops if poly.covers(Point(*q))), None)
-        if where is None and bowl_plan.contains(Point(*q)):
-            ride = riding_faces(shell) if ride is None else ride
+        if where is None and bowl_plan.contains(Point(*q)):  # back over the bowl: its topmost face there
+            ride = shell.solid.faces() if ride is None else ride
             z = _drop_onto(ride, (q[0], q[1], fr.level))
             where = (shell_part, z) if z is not None else None
         part, z = where if where is not None else ("ground", z_ground)
