@@ -370,3 +370,162 @@ def test_the_ribs_stand_under_the_deck_and_the_battens_sit_in_their_slots(bowl):
         longest = max(e.length for e in solids[bid].edges())
         assert float(bom[bid]["cut_length_mm"]) >= longest - 0.1
         assert float(bom[bid]["mass_kg"]) == pytest.approx(solids[bid].volume / 1e9 * 420.0, abs=0.006)  # 0.01 kg
+
+
+BOWL_CHECKS = ("bowl.flat_width", "bowl.free_fall", "bowl.coping_forward", "bowl.coping_upward", "bowl.coping_od",
+               "bowl.edge_round", "bowl.arc_radius", "bowl.arc_radius_thesis")
+
+
+def test_every_bowl_check_is_reported_with_its_places_in_the_findings_and_the_bom(bowl):
+    """Each check of fabkernel.checks.bowl shows: its breaches, each with a place, or one info
+    finding with its worst value; the example breaks no rule that fails (its flat is narrower
+    than the radius near the lobes' tips: warnings)."""
+    build, out, _, _ = bowl
+    listed = json.loads((out / "bom.json").read_text())["findings"]
+    for rule in BOWL_CHECKS:
+        got = [f for f in build.findings if f.rule == rule]
+        assert got, rule
+        assert all(f.location is not None and f.parts and f.measured is not None for f in got), rule
+        assert len(got) == 1 if got[0].severity.value == "info" else all(f.severity.value != "info" for f in got)
+        assert all(f.severity.value != "fail" for f in got), [f.line() for f in got]
+        assert len([f for f in listed if f["rule"] == rule]) == len(got), rule
+    by = {f.rule: f for f in build.findings if f.rule in BOWL_CHECKS and f.severity.value == "info"}
+    spec, cop = build.project.section("bowl"), build.project.section("coping")
+    assert by["bowl.arc_radius"].measured == pytest.approx(spec.radius_mm, rel=5e-3)
+    assert by["bowl.coping_od"].measured == pytest.approx(60.3, abs=0.01)
+    assert by["bowl.edge_round"].measured == pytest.approx(spec.edge_round_mm, abs=0.05)
+    assert by["bowl.free_fall"].measured == pytest.approx(0.0, abs=1e-6)  # 1 m out is the deck's top
+    assert by["bowl.coping_upward"].measured == pytest.approx(cop.upward_mm, abs=cop.tol_mm + 0.05)
+    narrow = [f for f in build.findings if f.rule == "bowl.flat_width"]
+    assert all(f.measured < spec.radius_mm and f.location[2] == pytest.approx(-spec.radius_mm) for f in narrow)
+
+
+def _outline_area(face) -> float:
+    """A planar face's area from its wires discretised to 0.05 mm (shapely), holes taken off."""
+    from OCP.BRepAdaptor import BRepAdaptor_CompCurve
+    from OCP.GCPnts import GCPnts_QuasiUniformDeflection
+    from shapely.geometry import Polygon
+
+    rings = []
+    for w in face.wires():
+        c = BRepAdaptor_CompCurve(w.wrapped)
+        d = GCPnts_QuasiUniformDeflection(c, 0.05)
+        rings.append(Polygon([(lambda p: (p.X(), p.Y()))(d.Value(k)) for k in range(1, d.NbPoints() + 1)]))
+    rings.sort(key=lambda p: -p.area)
+    return rings[0].area - sum(r.area for r in rings[1:])
+
+
+def _mesh_face_area(face, deflection: float = 0.5) -> float:
+    """One face meshed on its own, its triangles summed."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepMesh import BRepMesh_IncrementalMesh
+    from OCP.TopLoc import TopLoc_Location
+
+    BRepMesh_IncrementalMesh(face.wrapped, deflection, False, 0.2, True)
+    tri = BRep_Tool.Triangulation_s(face.wrapped, TopLoc_Location())
+    P = np.array([(lambda q: (q.X(), q.Y(), q.Z()))(tri.Node(i)) for i in range(1, tri.NbNodes() + 1)])
+    T = np.array([tri.Triangle(i).Get() for i in range(1, tri.NbTriangles() + 1)]) - 1
+    return float(np.linalg.norm(np.cross(P[T[:, 1]] - P[T[:, 0]], P[T[:, 2]] - P[T[:, 0]]), axis=1).sum() / 2.0)
+
+
+def test_the_concrete_per_element_is_the_read_back_faces(bowl):
+    """The shell's transition and bottom: the riding face (the curved face down to the flat)
+    meshed on its own, the flat's and the underside's outlines (shapely), the slab's thickness
+    between them, and the shell's volume by OCC's integration, all of the STEP read back."""
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    build, out, _, solids = bowl
+    shell, deck = solids["shell"], solids["deck"]
+    r = build.project.section("bowl").radius_mm
+    q, qd = build.model.part("shell").quantities, build.model.part("deck").quantities
+    planes = sorted((f for f in shell.faces() if f.geom_type.name == "PLANE"), key=lambda f: f.bounding_box().max.Z)
+    under, flat = planes[0], planes[-1]
+    assert flat.bounding_box().max.Z == pytest.approx(-r, abs=1e-6)
+    ride = [f for f in shell.faces() if f.geom_type.name != "PLANE" and abs(f.bounding_box().min.Z + r) < 1.0]
+    assert len(ride) == 1
+    a_flat, a_under = _outline_area(flat), _outline_area(under)
+    assert a_under == pytest.approx(a_flat, rel=1e-6)  # the slab: the flat a thickness down
+    thickness = flat.bounding_box().min.Z - under.bounding_box().max.Z
+    assert thickness == pytest.approx(build.project.section("bowl").thickness_mm, abs=1e-6)
+    assert q["bottom_area_m2"] == pytest.approx(a_flat / 1e6, rel=1e-3)
+    assert q["transition_area_m2"] == pytest.approx(_mesh_face_area(ride[0]) / 1e6, rel=1e-3)
+    assert q["riding_area_m2"] == pytest.approx(q["transition_area_m2"] + q["bottom_area_m2"], rel=1e-9)
+    assert q["bottom_volume_m3"] == pytest.approx(a_flat * thickness / 1e9, rel=1e-3)
+    props = GProp_GProps()
+    BRepGProp.VolumeProperties_s(shell.wrapped, props, 1e-6)
+    assert q["transition_volume_m3"] + q["bottom_volume_m3"] == pytest.approx(props.Mass() / 1e9, rel=1e-3)
+    assert q["volume_m3"] == pytest.approx(q["transition_volume_m3"] + q["bottom_volume_m3"], rel=1e-9)
+    top = max((f for f in deck.faces() if f.geom_type.name == "PLANE"), key=lambda f: f.bounding_box().max.Z)
+    assert qd["top_area_m2"] == pytest.approx(_outline_area(top) / 1e6, rel=1e-3)
+    bom = {row["id"]: row for row in _rows(out / "bom.csv")}
+    for key in ("transition_area_m2", "bottom_area_m2", "transition_volume_m3", "bottom_volume_m3"):
+        assert float(bom["shell"][key]) == pytest.approx(q[key], abs=5e-4), key
+
+
+def _axis_crossings(piece, L, T) -> list[tuple[np.ndarray, float]]:
+    """Where the plane through ``L`` square to ``T`` crosses the read-back pipe's axis: each of
+    its faces that is a torus (a rolled arc) or a cylinder (a straight) has its spine, a circle
+    or a line, met by the plane, kept where that lies within the face's parameters; (point on
+    the axis, the face's tube radius)."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.BRepTools import BRepTools
+    from OCP.GeomAbs import GeomAbs_Cylinder, GeomAbs_Torus
+
+    vec = lambda d: np.array([d.X(), d.Y(), d.Z()])  # noqa: E731
+    out = []
+    for f in piece.faces():
+        s = BRepAdaptor_Surface(f.wrapped)
+        u0, u1, v0, v1 = BRepTools.UVBounds_s(f.wrapped)
+        if s.GetType() == GeomAbs_Torus:
+            tor = s.Torus()
+            ax = tor.Position()
+            C, X, Y, R = vec(ax.Location()), vec(ax.XDirection()), vec(ax.YDirection()), tor.MajorRadius()
+            a, b, c = R * X @ T, R * Y @ T, -(C - L) @ T  # a cos u + b sin u = c
+            rho = math.hypot(a, b)
+            if abs(c) > rho:
+                continue
+            for u in (math.atan2(b, a) + sgn * math.acos(c / rho) for sgn in (1.0, -1.0)):
+                u = u0 + (u - u0) % (2 * math.pi)
+                if u <= u1 + 1e-9:
+                    out.append((C + R * (math.cos(u) * X + math.sin(u) * Y), tor.MinorRadius()))
+        elif s.GetType() == GeomAbs_Cylinder:
+            cyl = s.Cylinder()
+            ax = cyl.Position()
+            O, Z = vec(ax.Location()), vec(ax.Direction())
+            if abs(Z @ T) < 1e-9:
+                continue
+            v = (L - O) @ T / (Z @ T)
+            if v0 - 1e-9 <= v <= v1 + 1e-9:
+                out.append((O + v * Z, cyl.Radius()))
+    return out
+
+
+def test_the_coping_projections_hold_at_every_division(bowl):
+    """At every frame, the read-back pipes' axis where the frame's plane crosses it (their
+    torus and cylinder faces' own parameters) and their outer radius: the pipe's front is the
+    axis's offset inward of the lip plus that radius, its top the axis's height plus it,
+    above the read-back deck's top."""
+    build, _, _, solids = bowl
+    fr = build.extras["frames"]
+    z_deck = solids["deck"].bounding_box().max.Z
+    pieces = [solids[n] for n in sorted(solids) if n.startswith("coping-")]
+    forward, upward = [], []
+    for L, T, N in zip(fr.points, fr.tangents, fr.inward):
+        hits = [h for p in pieces for h in _axis_crossings(p, L, T)]
+        r_out = max(r for _, r in hits)
+        axis = min((a for a, r in hits if abs(r - r_out) < 1e-6), key=lambda a: np.linalg.norm(a - L))
+        assert np.linalg.norm(axis - L) < 100.0
+        forward.append((axis - L) @ N + r_out)
+        upward.append(axis[2] + r_out - z_deck)
+        assert 2 * r_out == pytest.approx(60.3, abs=1e-6)
+    forward, upward = np.array(forward), np.array(upward)
+    assert len(forward) == len(fr.s) > 0
+    assert forward.min() >= 3.0 and forward.max() <= 12.0
+    assert upward.min() >= 3.0 and upward.max() <= 30.0
+    by = {f.rule: f for f in build.findings if f.rule in ("bowl.coping_forward", "bowl.coping_upward")}
+    # the checks' worst values (read off the frames' plane sections) are these
+    assert by["bowl.coping_forward"].measured == pytest.approx(forward[np.argmin(np.minimum(forward - 3, 12 - forward))],
+                                                               abs=0.05)
+    assert by["bowl.coping_upward"].measured == pytest.approx(upward[np.argmin(np.minimum(upward - 3, 30 - upward))],
+                                                              abs=0.05)
