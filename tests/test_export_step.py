@@ -207,3 +207,25 @@ def test_read_step_places_nested_instances(tmp_path):
     assert set(centres) == {"a", "b"}
     assert centres["a"] == pytest.approx((0, 110, 0), abs=1e-6)
     assert centres["b"] == pytest.approx((0, 90, 0), abs=1e-6)
+
+
+def test_a_shape_placed_many_times_is_written_once_and_read_back_at_every_place(tmp_path):
+    """Parts that are one solid moved (the bowl's ribs) share one product in the file: its
+    geometry once (one MANIFOLD_SOLID_BREP, counted in the text), one named instance per part,
+    each read back where its part is, with its volume; a part of its own stays its own."""
+    from build123d import Location, Solid
+
+    proto = Solid.make_box(30, 20, 10)
+    places = [(0, 0, 0), (100, 0, 0), (0, 250, 40)]
+    parts = [Part(f"rib-{k}", "rib", "plywood", proto.moved(Location(p)), colour=(0.8, 0.6, 0.4))
+             for k, p in enumerate(places)]
+    parts.append(Part("block", "rib", "plywood", Solid.make_box(5, 5, 5).moved(Location((7, 7, 7))),
+                      colour=(0.8, 0.6, 0.4)))
+    path = write_step(Model("m", tuple(parts)), tmp_path / "inst.step")
+    assert path.read_text().count("MANIFOLD_SOLID_BREP") == 2
+    back = {name: shape for name, shape in read_step(path)}
+    assert sorted(back) == sorted(p.id for p in parts)
+    for k, p in enumerate(places):
+        assert back[f"rib-{k}"].Center().toTuple() == pytest.approx((p[0] + 15, p[1] + 10, p[2] + 5), abs=1e-9)
+        assert back[f"rib-{k}"].Volume() == pytest.approx(6000.0, rel=1e-9)
+    assert back["block"].Center().toTuple() == pytest.approx((9.5, 9.5, 9.5), abs=1e-9)
