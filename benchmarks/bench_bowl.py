@@ -1,6 +1,6 @@
 """Benchmark of the skate bowl's forms (thesis 3.1.3, 4.3.2), on the bundled recording.
 
-Run: python benchmarks/bench_bowl.py
+Run: python benchmarks/bench_bowl.py [--grid-only] [--hdm]
 
 The design markers of the bundled recording (cleaned and decimated as the thesis does),
 enlarged three times as the thesis enlarges its movement for the bowl, dent a grid at 100 mm
@@ -9,14 +9,20 @@ enlarged three times as the thesis enlarges its movement for the bowl, dent a gr
     the exact distance to those within reach) against the baseline, every grid point against
     every segment of every curve (numpy, in chunks), with the largest difference of the two;
   - the surface through the grid and the lip's loops, and their times.
-The bowl's build itself (shell, coping, ribs) is not made yet; its cold time and the ribs'
-nesting will be measured here when it is.
+Then the bowl's build (examples/skatebowl.toml):
+  - the CLI's cold build in a new process, export included: wall time and peak memory (the
+    largest resident set of the process and of its workers);
+  - the ribs' pieces nested by the kernel's drop nester against rectpack's boxes (the
+    baseline) on the same parts, each layout checked by fabkernel.drawings.nest.verify;
+  - with --hdm, the bowl from three windows of the HDM recording (10-12.5, 13-15.5 and
+    20-22.5 s, the example's other values): its time and parts.
 """
 
 from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -82,5 +88,98 @@ def main() -> int:
     return 0
 
 
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "skatebowl.toml"
+HDM_WINDOWS = ((10.0, 12.5), (13.0, 15.5), (20.0, 22.5))
+
+
+def cold_build() -> float:
+    """The CLI's build of the example in a new process: its wall time; prints its peak memory."""
+    import resource
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "fabkernel.cli", "build", str(EXAMPLE), "-o", str(Path(tmp) / "out")],
+                       check=True, stdout=subprocess.DEVNULL)
+        seconds = time.perf_counter() - t
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    print(f"cold build (CLI, export included): {seconds:.1f} s, peak resident memory {peak:.0f} MiB "
+          "(the largest of the process and its workers)")
+    return seconds
+
+
+def rib_nesting(build) -> None:
+    from fabkernel.drawings.flat import flat_parts
+    from fabkernel.drawings.nest import drop_layout, rectpack_layout, verify
+    from fabkernel.drawings.sheets import sheet_rules
+
+    rules = sheet_rules(build.project)
+    parts = [p for p in flat_parts(build.model) if p.id.startswith("rib-")]
+    meta = build.model.meta
+    print(f"ribs: {meta['ribs']} in as many frames, {len(parts)} pieces, {sum(p.outline.area for p in parts) / 1e6:.2f} m2, "
+          f"on {rules.length_mm:g} x {rules.width_mm:g} mm sheets; {len(build.model.family('batten'))} battens set down "
+          f"{meta['batten_set_down_mm']:g} mm, crossing the ribs at up to {meta['batten_askew_deg']:.1f} deg; slots "
+          f"{meta['slot_width_mm']:g} x {meta['slot_depth_mm']:g} mm; neighbouring ribs {meta['rib_clear_at_foot_mm']:.1f} mm "
+          "apart at the tightest foot")
+    rows = []
+    for name, fn in (("rectpack (baseline)", lambda: rectpack_layout(parts, rules)),
+                     ("drop (the kernel's)", lambda: drop_layout(parts, rules))):
+        t = time.perf_counter()
+        layout = fn()
+        seconds = time.perf_counter() - t
+        problems = verify(layout)
+        if problems:
+            raise SystemExit(f"{name}: the layout fails its check: {problems[0]}")
+        rows.append((name, layout.sheet_count, layout.utilisation, seconds))
+    for name, n, u, sec in rows:
+        print(f"  {name:<22} {n:4d} sheets, utilisation {u:.3f} ({u / rows[0][2]:.2f} x the baseline), {sec:.1f} s")
+
+
+def hdm_builds(workers) -> None:
+    import re
+    import tempfile
+
+    from fabkernel.designs import run
+    from fabkernel.project import load_project
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from _common import mocap_dir
+
+    hdm = mocap_dir() / "HDM_mm_01-02_03_120.c3d"
+    if not hdm.is_file():
+        print(f"--hdm: {hdm} is not there")
+        return
+    text = EXAMPLE.read_text().replace('file = "sample"', f'file = "{hdm}"')
+    spans = iter(HDM_WINDOWS)
+    text = re.sub(r"start_s = [0-9.]+\nstop_s = [0-9.]+",
+                  lambda m: "start_s = {:g}\nstop_s = {:g}".format(*next(spans)), text)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bowl-hdm.toml"
+        path.write_text(text)
+        t = time.perf_counter()
+        build = run(load_project(path), workers=workers)
+        print(f"HDM windows {', '.join(f'{a:g}-{b:g} s' for a, b in HDM_WINDOWS)}: built in "
+              f"{time.perf_counter() - t:.1f} s, {len(build.model.parts)} parts, "
+              f"{sum(f.severity.value == 'fail' for f in build.findings)} failing findings")
+
+
+def build_main() -> int:
+    from fabkernel.designs import run
+    from fabkernel.parallel import Workers
+    from fabkernel.project import load_project
+
+    cold_build()
+    with Workers() as workers:
+        build = run(load_project(EXAMPLE), workers=workers)
+        rib_nesting(build)
+        if "--hdm" in sys.argv:
+            hdm_builds(workers)
+    return 0
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    if not code and "--grid-only" not in sys.argv:
+        code = build_main()
+    sys.exit(code)

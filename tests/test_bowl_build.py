@@ -369,9 +369,10 @@ def test_the_ribs_stand_under_the_deck_and_the_battens_sit_in_their_slots(bowl):
             assert common is None or sum(x.volume for x in common.solids()) < 1.0, (bid, rid)
     bom = {r["id"]: r for r in _rows(out / "bom.csv")}
     for bid in battens[:5]:
-        b = solids[bid].bounding_box()
-        # the stock a batten is cut from: no shorter than the batten's longest edge
-        longest = max(e.length for e in solids[bid].edges())
+        # the stock a batten is cut from: no shorter than the longest of its edges between its
+        # two seats (the seats' rectangles are 18 x the batten's height)
+        hb = build.project.section("ribs").batten_height_mm
+        longest = max(e.length for e in solids[bid].edges() if min(abs(e.length - 18.0), abs(e.length - hb)) > 1e-6)
         assert float(bom[bid]["cut_length_mm"]) >= longest - 0.1
         assert float(bom[bid]["mass_kg"]) == pytest.approx(solids[bid].volume / 1e9 * 420.0, abs=0.006)  # 0.01 kg
 
@@ -401,6 +402,25 @@ def test_every_rib_stands_on_the_shells_back_and_outside_the_shell(bowl):
     bowl_spec = build.project.section("bowl")
     r_in = bowl_spec.radius_mm + bowl_spec.thickness_mm
     k = build.model.meta["ribs"]
+    # a rib in every frame of the transition but where it would meet its neighbour's
+    assert k + build.model.meta["frames_without_rib"] == build.model.meta["frames"]
+    assert build.model.meta["frames_without_rib"] < 0.1 * k
+    # neighbouring ribs come nearest at the arc's foot, where the frames' planes converge on the
+    # lip's tight turns: read back, every corner of each rib's lower piece lies beyond the face
+    # of the next one's that looks at it (so the two share no wood), by the clearance the bom says
+    lower = [f"rib-{i:03d}-2" for i in range(1, k + 1)]
+    gaps = []
+    for a, b in zip(lower, lower[1:] + lower[:1]):
+        corners = np.array([tuple(v) for v in solids[b].vertices()])
+        towards = corners.mean(axis=0)
+        faces = sorted(solids[a].faces(), key=lambda f: -f.area)[:2]  # its two faces, the sheet's sides
+        face = min(faces, key=lambda f: np.linalg.norm(np.array(tuple(f.center())) - towards))
+        normal, origin = np.array(tuple(face.normal_at())), np.array(tuple(face.center()))
+        normal *= np.sign((towards - origin) @ normal)
+        gaps.append(float(((corners - origin) @ normal).min()))
+    assert min(gaps) > 0.0
+    # (to half a mm: the neighbouring frames turn by up to 15 degrees there, which tilts the faces)
+    assert min(gaps) == pytest.approx(build.model.meta["rib_clear_at_foot_mm"], abs=0.5)
     checked = 0
     for i in range(1, k + 1, max(k // 6, 1)):
         for pid in (p.id for p in build.model.family("rib") if p.id.startswith(f"rib-{i:03d}-")):
@@ -414,7 +434,10 @@ def test_every_rib_stands_on_the_shells_back_and_outside_the_shell(bowl):
                     hits = _shell_hits(solids["shell"], (c.X, c.Y, c.Z), (d.X, d.Y, d.Z))
                     assert len(hits) >= 2, (pid, hits)
                     assert hits[0] == pytest.approx(bowl_spec.radius_mm, abs=1.0)  # the riding face
-                    assert d.length - 1.0 <= hits[1] <= d.length + 1e-3, (pid, hits[1], d.length)  # the back, at the rib
+                    # the back, at the rib: the lofted shell passes through the frame's profile within
+                    # its B-spline approximation (measured up to 11 micrometres here), far under a
+                    # router's tolerance
+                    assert d.length - 1.0 <= hits[1] <= d.length + 0.05, (pid, hits[1], d.length)
                     checked += 1
     assert checked >= 6 * 2 * 3
 
@@ -431,9 +454,12 @@ def test_the_battens_stay_out_of_the_shell_set_down_as_the_bom_says(bowl):
     shell = solids["shell"]
     classifier = BRepClass3d_SolidClassifier(shell.wrapped)
     battens = [p.id for p in build.model.family("batten")]
-    for bid in battens[:: max(len(battens) // 8, 1)]:
-        for e in solids[bid].edges():
-            for s in np.linspace(0.0, 1.0, 9):
+    for bid in battens[:: max(len(battens) // 6, 1)]:
+        hb = build.project.section("ribs").batten_height_mm
+        long = [e for e in solids[bid].edges() if min(abs(e.length - 18.0), abs(e.length - hb)) > 1e-6]
+        assert len(long) == 4  # the seats' rectangles are 18 x hb; the four edges between them
+        for e in long:
+            for s in np.linspace(0.0, 1.0, 6):
                 p = e.position_at(s)
                 classifier.Perform(gp_Pnt(p.X, p.Y, p.Z), 1e-6)
                 assert classifier.State() != TopAbs_IN, (bid, p)

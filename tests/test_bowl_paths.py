@@ -78,6 +78,8 @@ def test_the_climber_takes_one_path():
     ("repulsion", {"law": "square"}, r"law = 'square' must be one of step, cosine, gaussian"),
     ("repulsion", {"slice_mm": 1600.0}, r"slice_mm = 1600 must be less than depth_mm = 1500"),
     ("repulsion", {"markers": "  "}, r"markers names no marker"),
+    ("ribs", {"back_mm": 1200.0}, r"back_mm = 1200 reaches past the deck"),
+    ("ribs", {"base_mm": 20.0}, r"base_mm = 20.0 is outside 50-1000"),
 ])
 def test_the_bowls_parameters_are_checked_against_their_sources(section, value, match):
     with pytest.raises(ProjectError, match=match):

@@ -1,6 +1,6 @@
-"""The bowl's formwork stage (thesis 4.3.4, Fig. 155): plywood ribs in frames across the wall,
-every ``[ribs] spacing_mm`` along the lip, and the timber battens that join neighbouring ribs
-along their curved edges, on which the concrete is laid, as Parts (the ribs' pieces cut flat,
+"""The bowl's formwork stage (thesis 4.3.4, Fig. 155): plywood ribs in the transition's frames
+across the wall (where the lofted shell is its exact profile), and the timber battens that join
+neighbouring ribs along their curved edges, on which the concrete is laid, as Parts (the ribs' pieces cut flat,
 nested by the drawings' nester into the DXF cut sheets). The rules are in
 :mod:`fabkernel.parts.ribs`."""
 
@@ -20,6 +20,9 @@ __all__ = ["RibsSpec", "formwork", "validate"]
 #: Between two ribs, the straight battens are measured against the shell's back at this many
 #: places (shares of the bay) to set them down clear of it.
 BAY_SAMPLES = (0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)
+#: Neighbouring ribs stay at least this clear of each other (mm) where they come nearest, at the
+#: arc's foot on the lip's tight turns; a frame whose rib would come nearer has none.
+RIB_MIN_GAP_MM = 5.0
 #: The battens may be set down under the ribs' edges at most this share of the shell's
 #: thickness (rule bowl.batten_set_down): the concrete is as much thicker at the ribs.
 SET_DOWN_SHARE = 0.1
@@ -29,8 +32,6 @@ SET_DOWN_SHARE = 0.1
 class RibsSpec:
     #: a plywood of tables/sheet_materials.csv; the battens are strips as thick as it
     material: str = "plywood_18"
-    #: ribs along the lip this far apart
-    spacing_mm: float = 600.0
     #: how far the rib reaches behind the wall's back, under the deck
     back_mm: float = 200.0
     #: the base line the ribs stand on, this far under the shell at the arc's foot
@@ -54,10 +55,15 @@ def validate(spec: RibsSpec, deck_width_mm: float) -> list[str]:
     return []
 
 
-def _frames(lip, shell, count: int, shift: float = 0.0):
+def _between(lip, shell, s, share: float):
+    """Frames ``share`` of the way from each frame at the lip's lengths ``s`` to the next (the
+    last to the first round the loop): lip points, tangents and inward normals."""
     from ..forms.transition import frames_at, lip_edge
 
-    return frames_at(lip_edge(lip), (np.arange(count) + shift) / count, shell.frames.sign)
+    edge = lip_edge(lip)
+    length = float(edge.length)
+    gap = np.diff(np.r_[s, s[0] + length])
+    return frames_at(edge, ((s + share * gap) % length) / length, shell.frames.sign)
 
 
 def _prototype(spec, profile, sides, piece, index: int, thickness: float, who: str):
@@ -189,7 +195,30 @@ def _excursions(spec, P, N, T, slots, w: float, h: float, set_down: float) -> tu
     return side, depth
 
 
-def _reach_into_shell(spec, lip, shell, P, N, slots) -> tuple[float, np.ndarray]:
+def _clear_at_foot(spec, P, T, N, i: int, j: int) -> float:
+    """The clearance (mm) between the ribs of frames ``i`` and ``j``, where they come nearest: at
+    the arc's foot, where the frames' planes converge on the lip's tight turns (each rib the
+    plywood's thickness about its frame's plane)."""
+    from ..parts.ribs import place
+
+    foot = np.array([[spec.radius, -spec.r_in], [spec.radius, spec.z_base]])
+    return min(float(((place(P[b], N[b], foot) - P[a]) @ t).min()) - spec.sheet_thickness
+               for a, b, t in ((i, j, T[i]), (j, i, -T[j])))
+
+
+def _rib_frames(spec, P, T, N) -> list[int]:
+    """The frames that carry a rib: every one, in turn, whose rib stays RIB_MIN_GAP_MM clear
+    of the last rib's (and the last of the first's, round the loop)."""
+    keep = [0]
+    for i in range(1, len(P)):
+        if _clear_at_foot(spec, P, T, N, keep[-1], i) >= RIB_MIN_GAP_MM:
+            keep.append(i)
+    while len(keep) > 2 and _clear_at_foot(spec, P, T, N, keep[-1], keep[0]) < RIB_MIN_GAP_MM:
+        keep.pop()
+    return keep
+
+
+def _reach_into_shell(spec, lip, shell, s_kept, P, N, slots) -> tuple[float, np.ndarray]:
     """How far (mm) a straight batten whose face is flush with the curved edges of the two ribs
     it joins reaches into the shell's back between them, at most over every bay and slot, and
     where: the face's centre line against the exact back in frames across the bay."""
@@ -200,7 +229,7 @@ def _reach_into_shell(spec, lip, shell, P, N, slots) -> tuple[float, np.ndarray]
     face = [place(p, n, arc_point(spec, spec.r_in, slots)) for p, n in zip(P, N)]
     worst, where = 0.0, P[0]
     for f in BAY_SAMPLES:
-        Pm, Tm, Nm = _frames(lip, shell, k, f)
+        Pm, Tm, Nm = _between(lip, shell, s_kept, f)
         for i in range(k):
             a, b = face[i], face[(i + 1) % k]
             for s, th in enumerate(slots):
@@ -225,8 +254,13 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[F
     spec = RibSpec(bowl.radius_mm, bowl.thickness_mm, ribs.back_mm, ribs.base_mm, bowl.deck_depth_mm, t_ply,
                    ribs.batten_height_mm, ribs.batten_spacing_mm, ribs.bit_radius_mm,
                    (sheets.length_mm, sheets.width_mm, sheets.margin_mm), ribs.fit_clearance_mm)
-    k = max(int(math.ceil(float(lip_edge(lip).length) / ribs.spacing_mm)), 8)
-    P, T, N = _frames(lip, shell, k)
+    # a rib in the frames of the transition, where the lofted shell is the exact profile: in
+    # every one but those whose rib would meet its neighbour's at the foot of a tight turn
+    fr = shell.frames
+    keep = _rib_frames(spec, fr.points, fr.tangents, fr.inward)
+    P, T, N, s_kept = fr.points[keep], fr.tangents[keep], fr.inward[keep], np.asarray(fr.s, float)[keep]
+    k = len(P)
+    clear = min(_clear_at_foot(spec, P, T, N, i, (i + 1) % k) for i in range(k))
     slots = _slot_angles(spec)
     centres = [place(p, n, arc_point(spec, spec.r_in + spec.batten_height / 2.0, slots)) for p, n in zip(P, N)]
     # a batten crossing a rib askew needs a wider slot: its section is wider in the rib's plane
@@ -234,7 +268,7 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[F
     # with the ribs' edges would reach into the shell's back where the lip turns away from it,
     # so every batten is set down by the most any reaches (and the loft's own deviation)
     phi = _askew(centres, T)
-    sink, sink_at = _reach_into_shell(spec, lip, shell, P, N, slots)
+    sink, sink_at = _reach_into_shell(spec, lip, shell, s_kept, P, N, slots)
     sink += shell.loft_deviation_mm
     # (and where a batten crosses a rib's faces, askew and twisted between its two seats, its
     # corners pass beyond its seat: the slot is widened and deepened by the most any does)
@@ -279,14 +313,16 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[F
                 "mass_kg": solid.volume / 1e9 * timber.density_kg_m3, "count": 1}, colour=tables.colour("batten")))
             held = rib.piece_at(slots[s]).id[3:]  # the same piece of every frame's rib
             joints += [Joint(bid, f"rib-{r + 1:03d}{held}", "screw", tuple(c[s])) for r, c in ((i, centres[i]), (j, centres[j]))]
+    bay = float(np.diff(np.r_[s_kept, s_kept[0] + float(lip_edge(lip).length)]).max())
     found = Finding.of("bowl.batten_set_down", measured=set_down, limit=SET_DOWN_SHARE * bowl.thickness_mm,
                        location=sink_at, advice=(
-        f"the straight battens are set this far under the ribs' edges so that none enters the shell's back between "
-        f"ribs {ribs.spacing_mm:g} mm apart: the concrete is as much thicker at the ribs; the set-down goes with the "
-        "square of the ribs' spacing"))
+        "the straight battens are set this far under the ribs' edges so that none enters the shell's back between "
+        f"ribs up to {bay:.0f} mm apart: the concrete is as much thicker at the ribs; the "
+        "set-down goes with the square of the ribs' spacing ([bowl] frame_spacing_mm)"))
     if found.measured <= found.limit:
         found = replace(found, severity=Severity.INFO)
     return parts, joints, {"ribs": k, "slots_per_rib": len(slots), "rib_spec": spec, "rib_pieces": len(rib.pieces),
+                           "rib_clear_at_foot_mm": clear, "frames_without_rib": len(fr.points) - k,
                            "slot_width_mm": spec.slot_width, "slot_depth_mm": spec.slot_depth,
                            "batten_set_down_mm": set_down, "batten_set_down_at": tuple(map(float, sink_at)),
                            "batten_askew_deg": math.degrees(phi)}, [found]

@@ -108,6 +108,14 @@ def draw_bowl_section(build, path: Path, dpi: int = 110) -> Path:
     w, dd = spec.deck_width_mm, spec.deck_depth_mm
     ax.fill([-t, -t - w, -t - w, -t], [z0, z0, z0 - dd, z0 - dd], color="#aaa69b", ec="#555", lw=0.8,
             label=f"deck {w:.0f} x {dd:.0f}, edge rounded {spec.edge_round_mm:g}")
+    # the formwork rib of this frame (every rib is the same), in its pieces, under the shell
+    pieces = [p for p in build.model.family("rib") if p.fabrication.get("frame") == 0]
+    for k, part in enumerate(pieces):
+        q = np.asarray(part.fabrication["outline"], float)
+        ribs = build.project.section("ribs")
+        ax.fill(q[:, 0], q[:, 1] + z0, color=("#e6c98f", "#d2ad66")[k % 2], ec="#8a6d3b", lw=0.6,
+                label=None if k else f"rib in {len(pieces)} pieces (puzzle joints), {ribs.back_mm:g} behind the wall, "
+                                     f"on a base line {ribs.base_mm:g} under the shell")
     cx, cz = -(od / 2.0 - coping.forward_mm), z0 + coping.upward_mm - od / 2.0
     ring = np.linspace(0, 2 * np.pi, 80)
     ax.fill(cx + od / 2 * np.cos(ring), cz + od / 2 * np.sin(ring), color="#c0392b",
@@ -120,7 +128,7 @@ def draw_bowl_section(build, path: Path, dpi: int = 110) -> Path:
     ax.set_aspect("equal")
     ax.set_xlabel("from the lip towards the inside (mm)")
     ax.set_ylabel("z (mm)")
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="upper right", fontsize=8)
     ax.set_title(f"the wall across every frame ({len(frames.s)} frames, loft within "
                  f"{build.model.meta.get('loft_deviation_mm', 0.0):.1f} mm of the arcs)", fontsize=10)
     L = ex["lip"].sample(600)
