@@ -117,11 +117,11 @@ def rib_nesting(build) -> None:
     rules = sheet_rules(build.project)
     parts = [p for p in flat_parts(build.model) if p.id.startswith("rib-")]
     meta = build.model.meta
-    print(f"ribs: {meta['ribs']} in as many frames, {len(parts)} pieces, {sum(p.outline.area for p in parts) / 1e6:.2f} m2, "
+    print(f"ribs: {meta['ribs']} in {meta['frames']} frames, {len(parts)} pieces, {sum(p.outline.area for p in parts) / 1e6:.2f} m2, "
           f"on {rules.length_mm:g} x {rules.width_mm:g} mm sheets; {len(build.model.family('batten'))} battens set down "
           f"{meta['batten_set_down_mm']:g} mm, crossing the ribs at up to {meta['batten_askew_deg']:.1f} deg; slots "
-          f"{meta['slot_width_mm']:g} x {meta['slot_depth_mm']:g} mm; neighbouring ribs {meta['rib_clear_at_foot_mm']:.1f} mm "
-          "apart at the tightest foot")
+          f"{meta['slot_width_mm']:g} x {meta['slot_depth_mm']:g} mm; neighbouring ribs {meta['rib_clearance_mm']:.1f} mm "
+          "apart where they come nearest")
     rows = []
     for name, fn in (("rectpack (baseline)", lambda: rectpack_layout(parts, rules)),
                      ("drop (the kernel's)", lambda: drop_layout(parts, rules))):

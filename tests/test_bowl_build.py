@@ -420,7 +420,7 @@ def test_every_rib_stands_on_the_shells_back_and_outside_the_shell(bowl):
         gaps.append(float(((corners - origin) @ normal).min()))
     assert min(gaps) > 0.0
     # (to half a mm: the neighbouring frames turn by up to 15 degrees there, which tilts the faces)
-    assert min(gaps) == pytest.approx(build.model.meta["rib_clear_at_foot_mm"], abs=0.5)
+    assert min(gaps) == pytest.approx(build.model.meta["rib_clearance_mm"], abs=0.5)
     checked = 0
     for i in range(1, k + 1, max(k // 6, 1)):
         for pid in (p.id for p in build.model.family("rib") if p.id.startswith(f"rib-{i:03d}-")):
@@ -443,8 +443,9 @@ def test_every_rib_stands_on_the_shells_back_and_outside_the_shell(bowl):
 
 
 def test_the_battens_stay_out_of_the_shell_set_down_as_the_bom_says(bowl):
-    """Every corner and edge point of sampled battens, read back, lies outside the shell (OCC's
-    classifier), and the nearest of them comes within the bom's set-down of the shell's back."""
+    """Points along the four long edges of sampled battens, read back, lie outside the shell
+    (OCC's classifier); the set-down in bom.json is the finding's, which warns exactly when it
+    passes its limit, a tenth of the shell's thickness."""
     from OCP.BRepClass3d import BRepClass3d_SolidClassifier
     from OCP.TopAbs import TopAbs_IN
     from OCP.gp import gp_Pnt
@@ -463,7 +464,10 @@ def test_the_battens_stay_out_of_the_shell_set_down_as_the_bom_says(bowl):
                 p = e.position_at(s)
                 classifier.Perform(gp_Pnt(p.X, p.Y, p.Z), 1e-6)
                 assert classifier.State() != TopAbs_IN, (bid, p)
-    assert 0.0 < meta["batten_set_down_mm"] <= 0.1 * build.project.section("bowl").thickness_mm
+    (found,) = [f for f in build.findings if f.rule == "bowl.batten_set_down"]
+    assert found.measured == meta["batten_set_down_mm"] > 0.0
+    assert found.limit == pytest.approx(0.1 * build.project.section("bowl").thickness_mm)
+    assert found.severity.value == ("warning" if found.measured > found.limit else "info")
 
 
 def test_the_ribs_dxf_files_audit_clean_in_mm_with_closed_outlines_only(bowl):

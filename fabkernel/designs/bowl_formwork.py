@@ -20,8 +20,8 @@ __all__ = ["RibsSpec", "formwork", "validate"]
 #: Between two ribs, the straight battens are measured against the shell's back at this many
 #: places (shares of the bay) to set them down clear of it.
 BAY_SAMPLES = (0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)
-#: Neighbouring ribs stay at least this clear of each other (mm) where they come nearest, at the
-#: arc's foot on the lip's tight turns; a frame whose rib would come nearer has none.
+#: Neighbouring ribs stay at least this clear of each other (mm) where they come nearest (at the
+#: arc's foot on the lip's tight turns); a frame whose rib would come nearer has none.
 RIB_MIN_GAP_MM = 5.0
 #: The battens may be set down under the ribs' edges at most this share of the shell's
 #: thickness (rule bowl.batten_set_down): the concrete is as much thicker at the ribs.
@@ -195,14 +195,18 @@ def _excursions(spec, P, N, T, slots, w: float, h: float, set_down: float) -> tu
     return side, depth
 
 
-def _clear_at_foot(spec, P, T, N, i: int, j: int) -> float:
-    """The clearance (mm) between the ribs of frames ``i`` and ``j``, where they come nearest: at
-    the arc's foot, where the frames' planes converge on the lip's tight turns (each rib the
-    plywood's thickness about its frame's plane)."""
-    from ..parts.ribs import place
+def _clearance(spec, P, T, N, i: int, j: int) -> float:
+    """The clearance (mm) between the ribs of frames ``i`` and ``j``: how far each lies beyond
+    the other's face (each rib the plywood's thickness about its frame's plane). The distance
+    to a plane is least at a corner of the rib's convex hull, so those are measured: on the
+    lip's tight turns the frames' planes converge at the arc's foot, on its outward turns
+    behind the wall."""
+    from ..parts.ribs import arc_point, place
 
-    foot = np.array([[spec.radius, -spec.r_in], [spec.radius, spec.z_base]])
-    return min(float(((place(P[b], N[b], foot) - P[a]) @ t).min()) - spec.sheet_thickness
+    top = arc_point(spec, spec.r_in, [spec.angles()[0]])[0]
+    hull = np.array([[spec.u_back, -spec.deck_depth], top, [spec.radius, -spec.r_in], [spec.radius, spec.z_base],
+                     [spec.u_back, spec.z_base]])
+    return min(float(((place(P[b], N[b], hull) - P[a]) @ t).min()) - spec.sheet_thickness
                for a, b, t in ((i, j, T[i]), (j, i, -T[j])))
 
 
@@ -211,9 +215,9 @@ def _rib_frames(spec, P, T, N) -> list[int]:
     of the last rib's (and the last of the first's, round the loop)."""
     keep = [0]
     for i in range(1, len(P)):
-        if _clear_at_foot(spec, P, T, N, keep[-1], i) >= RIB_MIN_GAP_MM:
+        if _clearance(spec, P, T, N, keep[-1], i) >= RIB_MIN_GAP_MM:
             keep.append(i)
-    while len(keep) > 2 and _clear_at_foot(spec, P, T, N, keep[-1], keep[0]) < RIB_MIN_GAP_MM:
+    while len(keep) > 2 and _clearance(spec, P, T, N, keep[-1], keep[0]) < RIB_MIN_GAP_MM:
         keep.pop()
     return keep
 
@@ -260,7 +264,7 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[F
     keep = _rib_frames(spec, fr.points, fr.tangents, fr.inward)
     P, T, N, s_kept = fr.points[keep], fr.tangents[keep], fr.inward[keep], np.asarray(fr.s, float)[keep]
     k = len(P)
-    clear = min(_clear_at_foot(spec, P, T, N, i, (i + 1) % k) for i in range(k))
+    clear = min(_clearance(spec, P, T, N, i, (i + 1) % k) for i in range(k))
     slots = _slot_angles(spec)
     centres = [place(p, n, arc_point(spec, spec.r_in + spec.batten_height / 2.0, slots)) for p, n in zip(P, N)]
     # a batten crossing a rib askew needs a wider slot: its section is wider in the rib's plane
@@ -322,7 +326,7 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[F
     if found.measured <= found.limit:
         found = replace(found, severity=Severity.INFO)
     return parts, joints, {"ribs": k, "slots_per_rib": len(slots), "rib_spec": spec, "rib_pieces": len(rib.pieces),
-                           "rib_clear_at_foot_mm": clear, "frames_without_rib": len(fr.points) - k,
+                           "rib_clearance_mm": clear, "frames_without_rib": len(fr.points) - k,
                            "slot_width_mm": spec.slot_width, "slot_depth_mm": spec.slot_depth,
                            "batten_set_down_mm": set_down, "batten_set_down_at": tuple(map(float, sink_at)),
                            "batten_askew_deg": math.degrees(phi)}, [found]
