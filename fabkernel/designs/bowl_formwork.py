@@ -17,9 +17,6 @@ from ..model import Joint, Part
 
 __all__ = ["RibsSpec", "formwork", "validate"]
 
-#: Between two ribs, the straight battens are measured against the shell's back at this many
-#: places (shares of the bay) to set them down clear of it.
-BAY_SAMPLES = (0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)
 #: Neighbouring ribs stay at least this clear of each other (mm) where they come nearest (at the
 #: arc's foot on the lip's tight turns); a frame whose rib would come nearer has none.
 RIB_MIN_GAP_MM = 5.0
@@ -53,17 +50,6 @@ def validate(spec: RibsSpec, deck_width_mm: float) -> list[str]:
         return [f"[ribs] back_mm = {spec.back_mm:g} reaches past the deck ([bowl] deck_width_mm = {deck_width_mm:g}): "
                 "the ribs' tops stand under the deck"]
     return []
-
-
-def _between(lip, shell, s, share: float):
-    """Frames ``share`` of the way from each frame at the lip's lengths ``s`` to the next (the
-    last to the first round the loop): lip points, tangents and inward normals."""
-    from ..forms.transition import frames_at, lip_edge
-
-    edge = lip_edge(lip)
-    length = float(edge.length)
-    gap = np.diff(np.r_[s, s[0] + length])
-    return frames_at(edge, ((s + share * gap) % length) / length, shell.frames.sign)
 
 
 def _prototype(spec, profile, sides, piece, index: int, thickness: float, who: str):
@@ -125,132 +111,12 @@ def _frame_location(point, inward):
     return Location(Plane(Vector(*map(float, point)), Vector(*map(float, n)), Vector(float(n[1]), float(-n[0]), 0.0)))
 
 
-def _seat(spec, point, inward, angle: float, w: float, h: float, set_down: float) -> np.ndarray:
-    """The batten's section where it sits in a rib's slot (4, 3), in the rib's mid-plane: centred
-    in the slot's width, its face ``set_down`` under the curved edge (the slot is deeper still by
-    what the batten's twist across the rib's thickness takes)."""
-    from ..parts.ribs import arc_point, place, slot_axes
-
-    radial, tang = slot_axes(angle)
-    bottom = arc_point(spec, spec.r_in + set_down + h, [angle])[0]
-    q = [bottom - w / 2 * tang, bottom + w / 2 * tang, bottom + w / 2 * tang - h * radial, bottom - w / 2 * tang - h * radial]
-    return place(point, inward, np.array(q))
-
-
-def _batten(a: np.ndarray, b: np.ndarray, who: str):
-    """The batten from its seat ``a`` in one rib to its seat ``b`` in the next (two sections
-    of 4 corners): straight long edges between them, its ends the seats (cut in the ribs' planes)."""
-    from build123d import Polyline, Solid, Vector, Wire
-    from OCP.BRepOffsetAPI import BRepOffsetAPI_ThruSections
-
-    from ..parts import checked_solid
-
-    loft = BRepOffsetAPI_ThruSections(True, True, 1e-6)
-    for q in (a, b):
-        loft.AddWire(Wire(Polyline(*[Vector(*map(float, c)) for c in q], close=True)).wrapped)
-    loft.Build()
-    return checked_solid(Solid(loft.Shape()), who, "batten")
-
-
-def _askew(pts, T) -> float:
-    """The largest angle (rad) between a batten and the normal of a rib it ends in: ``pts`` per
-    rib the battens' centres in its slots, ``T`` per rib its normal (the lip's tangent)."""
-    worst = 0.0
-    for i in range(len(pts)):
-        j = (i + 1) % len(pts)
-        d = pts[j] - pts[i]
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
-        for t in (T[i], T[j]):
-            worst = max(worst, float(np.arccos(np.clip(np.abs(d @ t), 0.0, 1.0)).max()))
-    return worst
-
-
-def _excursions(spec, P, N, T, slots, w: float, h: float, set_down: float) -> tuple[float, float]:
-    """How far (mm) the battens' corners pass beyond their seats where they cross the ribs'
-    faces (half the plywood's thickness either side of a rib's plane, the batten askew or
-    twisted there): the most sideways beyond half the batten's width, and the most beyond its
-    seat's bottom, over every batten at both its ends."""
-    from ..parts.ribs import slot_axes
-
-    k = len(P)
-    half = spec.sheet_thickness / 2.0
-    side = depth = 0.0
-    for s, th in enumerate(slots):
-        radial, tang = slot_axes(th)
-        seats = [_seat(spec, P[r], N[r], th, w, h, set_down) for r in range(k)]
-        for i in range(k):
-            j = (i + 1) % k
-            a, b = seats[i], seats[j]
-            for r, own in ((i, a), (j, b)):
-                up = np.array([0.0, 0.0, 1.0])
-                rad3 = radial[0] * N[r] + radial[1] * up
-                tan3 = tang[0] * N[r] + tang[1] * up
-                centre = own.mean(axis=0)
-                for off in (-half, half):
-                    d = b - a
-                    t = (float((P[r] + off * T[r] - a[0]) @ T[r]) - (a - a[0]) @ T[r]) / (d @ T[r])
-                    x = a + t[:, None] * d - centre  # the four long edges where they cross the rib's face
-                    side = max(side, float(np.abs(x @ tan3).max()) - w / 2.0)
-                    depth = max(depth, float((x @ rad3).max()) - h / 2.0)
-    return side, depth
-
-
-def _clearance(spec, P, T, N, i: int, j: int) -> float:
-    """The clearance (mm) between the ribs of frames ``i`` and ``j``: how far each lies beyond
-    the other's face (each rib the plywood's thickness about its frame's plane). The distance
-    to a plane is least at a corner of the rib's convex hull, so those are measured: on the
-    lip's tight turns the frames' planes converge at the arc's foot, on its outward turns
-    behind the wall."""
-    from ..parts.ribs import arc_point, place
-
-    top = arc_point(spec, spec.r_in, [spec.angles()[0]])[0]
-    hull = np.array([[spec.u_back, -spec.deck_depth], top, [spec.radius, -spec.r_in], [spec.radius, spec.z_base],
-                     [spec.u_back, spec.z_base]])
-    return min(float(((place(P[b], N[b], hull) - P[a]) @ t).min()) - spec.sheet_thickness
-               for a, b, t in ((i, j, T[i]), (j, i, -T[j])))
-
-
-def _rib_frames(spec, P, T, N) -> list[int]:
-    """The frames that carry a rib: every one, in turn, whose rib stays RIB_MIN_GAP_MM clear
-    of the last rib's (and the last of the first's, round the loop)."""
-    keep = [0]
-    for i in range(1, len(P)):
-        if _clearance(spec, P, T, N, keep[-1], i) >= RIB_MIN_GAP_MM:
-            keep.append(i)
-    while len(keep) > 2 and _clearance(spec, P, T, N, keep[-1], keep[0]) < RIB_MIN_GAP_MM:
-        keep.pop()
-    return keep
-
-
-def _reach_into_shell(spec, lip, shell, s_kept, P, N, slots) -> tuple[float, np.ndarray]:
-    """How far (mm) a straight batten whose face is flush with the curved edges of the two ribs
-    it joins reaches into the shell's back between them, at most over every bay and slot, and
-    where: the face's centre line against the exact back in frames across the bay."""
-    from ..parts.ribs import arc_point, place
-
-    k = len(P)
-    up = np.array([0.0, 0.0, 1.0])
-    face = [place(p, n, arc_point(spec, spec.r_in, slots)) for p, n in zip(P, N)]
-    worst, where = 0.0, P[0]
-    for f in BAY_SAMPLES:
-        Pm, Tm, Nm = _between(lip, shell, s_kept, f)
-        for i in range(k):
-            a, b = face[i], face[(i + 1) % k]
-            for s, th in enumerate(slots):
-                q = place(Pm[i], Nm[i], arc_point(spec, spec.r_in, [th]))[0]
-                radial = -math.cos(th) * Nm[i] - math.sin(th) * up
-                d = b[s] - a[s]
-                x = a[s] + float((Pm[i] - a[s]) @ Tm[i]) / float(d @ Tm[i]) * d
-                if -float((x - q) @ radial) > worst:
-                    worst, where = -float((x - q) @ radial), q
-    return worst, where
-
-
 def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[Finding]]:
     """The ribs' pieces and the battens under the shell round ``lip``, and the finding of how
     far the battens are set down."""
     from ..forms.transition import lip_edge
-    from ..parts.ribs import RibSpec, arc_point, joint_sides, make_rib, place, profile_polygon
+    from ..parts.battens import askew, batten_solid, excursions, reach_into_shell, seat
+    from ..parts.ribs import RibSpec, arc_point, joint_sides, make_rib, place, profile_polygon, rib_clearance, rib_frames
 
     ribs, bowl, sheets = project.section("ribs"), project.section("bowl"), project.section("sheets")
     row = tables.sheet_materials()[ribs.material]
@@ -261,23 +127,23 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[F
     # a rib in the frames of the transition, where the lofted shell is the exact profile: in
     # every one but those whose rib would meet its neighbour's at the foot of a tight turn
     fr = shell.frames
-    keep = _rib_frames(spec, fr.points, fr.tangents, fr.inward)
+    keep = rib_frames(spec, fr.points, fr.tangents, fr.inward, RIB_MIN_GAP_MM)
     P, T, N, s_kept = fr.points[keep], fr.tangents[keep], fr.inward[keep], np.asarray(fr.s, float)[keep]
     k = len(P)
-    clear = min(_clearance(spec, P, T, N, i, (i + 1) % k) for i in range(k))
+    clear = min(rib_clearance(spec, P, T, N, i, (i + 1) % k) for i in range(k))
     slots = _slot_angles(spec)
     centres = [place(p, n, arc_point(spec, spec.r_in + spec.batten_height / 2.0, slots)) for p, n in zip(P, N)]
     # a batten crossing a rib askew needs a wider slot: its section is wider in the rib's plane
     # and it moves sideways across the half thickness it runs in; and a straight batten flush
     # with the ribs' edges would reach into the shell's back where the lip turns away from it,
     # so every batten is set down by the most any reaches (and the loft's own deviation)
-    phi = _askew(centres, T)
-    sink, sink_at = _reach_into_shell(spec, lip, shell, s_kept, P, N, slots)
+    phi = askew(centres, T)
+    sink, sink_at = reach_into_shell(spec, lip_edge(lip), fr.sign, s_kept, P, N, slots)
     sink += shell.loft_deviation_mm
     # (and where a batten crosses a rib's faces, askew and twisted between its two seats, its
     # corners pass beyond its seat: the slot is widened and deepened by the most any does)
     set_down = math.ceil(max(sink, 0.0) * 2.0) / 2.0
-    side, twist = _excursions(spec, P, N, T, slots, t_ply, ribs.batten_height_mm, set_down)
+    side, twist = excursions(spec, P, N, T, slots, t_ply, ribs.batten_height_mm, set_down)
     spec = replace(spec, slot_widening=math.ceil(max(side, 0.0) * 4.0 + 1.0) / 2.0,
                    slot_depth_extra=set_down + math.ceil(max(twist, 0.0) * 2.0 + 1.0) / 2.0)
     timber = tables.material("timber_c24")
@@ -305,8 +171,8 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[F
         j = (i + 1) % k
         for s in range(len(slots)):
             bid = f"batten-{i + 1:03d}-{s + 1}"
-            seats = tuple(_seat(spec, P[r], N[r], slots[s], t_ply, hb, set_down) for r in (i, j))
-            solid = _batten(*seats, bid)
+            seats = tuple(seat(spec, P[r], N[r], slots[s], t_ply, hb, set_down) for r in (i, j))
+            solid = batten_solid(*seats, bid)
             d = seats[1].mean(axis=0) - seats[0].mean(axis=0)
             d /= np.linalg.norm(d)
             mitres = [math.degrees(math.acos(min(1.0, abs(float(d @ t))))) for t in (T[i], T[j])]

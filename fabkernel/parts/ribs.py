@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import GeometryError, InputError
 
 __all__ = ["Rib", "RibPiece", "RibSpec", "arc_point", "batten_stations", "joint_sides", "make_rib", "place",
-           "profile_polygon", "slot_axes", "slot_shape"]
+           "profile_polygon", "rib_clearance", "rib_frames", "slot_axes", "slot_shape"]
 
 #: The ribs' arcs are drawn as chords this long (mm) at most; the flat patterns fit them back
 #: with arcs.
@@ -334,3 +334,28 @@ def place(point, inward, q: np.ndarray) -> np.ndarray:
     q = np.atleast_2d(np.asarray(q, float))
     p, n = np.asarray(point, float), np.asarray(inward, float)
     return p + q[:, :1] * n + q[:, 1:2] * np.array([0.0, 0.0, 1.0])
+
+
+def rib_clearance(spec, P, T, N, i: int, j: int) -> float:
+    """The clearance (mm) between the ribs of frames ``i`` and ``j``: how far each lies beyond
+    the other's face (each rib the plywood's thickness about its frame's plane). The distance
+    to a plane is least at a corner of the rib's convex hull, so those are measured: on the
+    lip's tight turns the frames' planes converge at the arc's foot, on its outward turns
+    behind the wall."""
+    top = arc_point(spec, spec.r_in, [spec.angles()[0]])[0]
+    hull = np.array([[spec.u_back, -spec.deck_depth], top, [spec.radius, -spec.r_in], [spec.radius, spec.z_base],
+                     [spec.u_back, spec.z_base]])
+    return min(float(((place(P[b], N[b], hull) - P[a]) @ t).min()) - spec.sheet_thickness
+               for a, b, t in ((i, j, T[i]), (j, i, -T[j])))
+
+
+def rib_frames(spec, P, T, N, min_gap: float) -> list[int]:
+    """The frames that carry a rib: every one, in turn, whose rib stays ``min_gap`` (mm) clear
+    of the last rib's (and the last of the first's, round the loop)."""
+    keep = [0]
+    for i in range(1, len(P)):
+        if rib_clearance(spec, P, T, N, keep[-1], i) >= min_gap:
+            keep.append(i)
+    while len(keep) > 2 and rib_clearance(spec, P, T, N, keep[-1], keep[0]) < min_gap:
+        keep.pop()
+    return keep
