@@ -422,7 +422,8 @@ def test_every_rib_stands_on_the_shells_back_and_outside_the_shell(bowl):
     # (to half a mm: the neighbouring frames turn by up to 15 degrees there, which tilts the faces)
     assert min(gaps) == pytest.approx(build.model.meta["rib_clearance_mm"], abs=0.5)
     checked = 0
-    for i in range(1, k + 1, max(k // 6, 1)):
+    # spread round the lip, and the two beside the seam where the loft closes on itself
+    for i in sorted(set(range(1, k + 1, max(k // 6, 1))) | {k}):
         for pid in (p.id for p in build.model.family("rib") if p.id.startswith(f"rib-{i:03d}-")):
             edges = [e for e in solids[pid].edges() if e.geom_type.name == "CIRCLE" and abs(e.radius - r_in) < 1.0]
             assert edges, pid

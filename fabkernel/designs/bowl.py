@@ -267,7 +267,7 @@ def build(project: Project, *, cache: BuildCache | None = None, workers: Workers
         "ribs": form_meta["ribs"],
         "battens_per_bay": form_meta["slots_per_rib"],
         "batten_askew_deg": form_meta["batten_askew_deg"],
-        **{key: form_meta[key] for key in ("rib_pieces", "rib_clearance_mm", "frames_without_rib", "slot_width_mm",
+        **{key: form_meta[key] for key in ("rib_pieces", "rib_clearance_mm", "rib_edge_gap_mm", "frames_without_rib", "slot_width_mm",
                                            "slot_depth_mm", "batten_set_down_mm")},
     }, joints)
     return Build(project, model, tuple(findings), dict(progress.times), {

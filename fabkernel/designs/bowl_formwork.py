@@ -20,6 +20,10 @@ __all__ = ["RibsSpec", "formwork", "validate"]
 #: Neighbouring ribs stay at least this clear of each other (mm) where they come nearest (at the
 #: arc's foot on the lip's tight turns); a frame whose rib would come nearer has none.
 RIB_MIN_GAP_MM = 5.0
+#: The ribs' curved edges stand off the shell's back by this many times the loft's stray within
+#: half the plywood's thickness of the frame (4 x the deviation x that share of the bay, for a
+#: stray that grows like a parabola's from the frame; twice that, to be sure).
+EDGE_GAP_FACTOR = 8.0
 #: The battens may be set down under the ribs' edges at most this share of the shell's
 #: thickness (rule bowl.batten_set_down): the concrete is as much thicker at the ribs.
 SET_DOWN_SHARE = 0.1
@@ -121,13 +125,20 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[F
     ribs, bowl, sheets = project.section("ribs"), project.section("bowl"), project.section("sheets")
     row = tables.sheet_materials()[ribs.material]
     t_ply, rho_ply = float(row["thickness_mm"]), float(row["density_kg_m3"])
+    # the lofted shell is its exact profile in every frame and strays from it between frames
+    # by up to its loft deviation: within the rib's half thickness either side of the frame, by
+    # about that share of the bay (the stray grows from nothing at the frame), taken twice over
+    fr = shell.frames
+    bays = np.diff(np.r_[fr.s, fr.s[0] + float(lip_edge(lip).length)])
+    gap = math.ceil(EDGE_GAP_FACTOR * shell.loft_deviation_mm * t_ply / 2.0 / float(bays.min()) * 20.0 + 1.0) / 20.0
     spec = RibSpec(bowl.radius_mm, bowl.thickness_mm, ribs.back_mm, ribs.base_mm, bowl.deck_depth_mm, t_ply,
                    ribs.batten_height_mm, ribs.batten_spacing_mm, ribs.bit_radius_mm,
-                   (sheets.length_mm, sheets.width_mm, sheets.margin_mm), ribs.fit_clearance_mm)
+                   (sheets.length_mm, sheets.width_mm, sheets.margin_mm), ribs.fit_clearance_mm, edge_gap=gap)
     # a rib in the frames of the transition, where the lofted shell is the exact profile: in
-    # every one but those whose rib would meet its neighbour's at the foot of a tight turn
-    fr = shell.frames
-    keep = rib_frames(spec, fr.points, fr.tangents, fr.inward, RIB_MIN_GAP_MM)
+    # every one but those whose rib would meet its neighbour's at the foot of a tight turn, and
+    # the first, where the loft closes on itself and is not smooth (read back, the shell's back
+    # strays 0.37 mm into a rib's thickness there, against 11 micrometres at the other frames)
+    keep = rib_frames(spec, fr.points, fr.tangents, fr.inward, RIB_MIN_GAP_MM, first=1)
     P, T, N, s_kept = fr.points[keep], fr.tangents[keep], fr.inward[keep], np.asarray(fr.s, float)[keep]
     k = len(P)
     clear = min(rib_clearance(spec, P, T, N, i, (i + 1) % k) for i in range(k))
@@ -193,6 +204,7 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[F
         found = replace(found, severity=Severity.INFO)
     return parts, joints, {"ribs": k, "slots_per_rib": len(slots), "rib_spec": spec, "rib_pieces": len(rib.pieces),
                            "rib_clearance_mm": clear, "frames_without_rib": len(fr.points) - k,
+                           "rib_edge_gap_mm": gap,
                            "slot_width_mm": spec.slot_width, "slot_depth_mm": spec.slot_depth,
                            "batten_set_down_mm": set_down, "batten_set_down_at": tuple(map(float, sink_at)),
                            "batten_askew_deg": math.degrees(phi)}, [found]

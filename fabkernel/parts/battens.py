@@ -114,7 +114,7 @@ def reach_into_shell(spec, edge, sign: float, s_kept, P, N, slots) -> tuple[floa
         for i in range(k):
             a, b = face[i], face[(i + 1) % k]
             for s, th in enumerate(slots):
-                q = place(Pm[i], Nm[i], arc_point(spec, spec.r_in, [th]))[0]
+                q = place(Pm[i], Nm[i], arc_point(spec, spec.back_radius, [th]))[0]
                 radial = -math.cos(th) * Nm[i] - math.sin(th) * up
                 d = b[s] - a[s]
                 x = a[s] + float((Pm[i] - a[s]) @ Tm[i]) / float(d @ Tm[i]) * d

@@ -76,6 +76,9 @@ class RibSpec:
     #: how much deeper a slot is than its batten: the battens are straight between ribs, and
     #: are set down so that none reaches into the shell's back between them
     slot_depth_extra: float = 0.0
+    #: the curved edge stands this far off the shell's back: the lofted shell passes through
+    #: the rib's frame exactly, and strays a little either side of it within the rib's thickness
+    edge_gap: float = 0.0
 
     def __post_init__(self):
         for name in ("radius", "thickness", "back", "base", "deck_depth", "sheet_thickness", "batten_height",
@@ -83,7 +86,7 @@ class RibSpec:
             v = getattr(self, name)
             if not np.isfinite(v) or v <= 0:
                 raise InputError(f"rib {name} {v!r}: give a positive length in mm")
-        for name in ("fit_clearance", "slot_widening", "slot_depth_extra"):
+        for name in ("fit_clearance", "slot_widening", "slot_depth_extra", "edge_gap"):
             v = getattr(self, name)
             if not np.isfinite(v) or v < 0:
                 raise InputError(f"rib {name} {v!r}: give a length of 0 mm or more")
@@ -92,9 +95,14 @@ class RibSpec:
                              f"{self.r_in:g} mm)")
 
     @property
-    def r_in(self) -> float:
-        """The radius of the rib's curved edge: the shell's back."""
+    def back_radius(self) -> float:
+        """The radius of the shell's back (the riding arc's concentric arc, r + t)."""
         return self.radius + self.thickness
+
+    @property
+    def r_in(self) -> float:
+        """The radius of the rib's curved edge: the shell's back, and the edge's gap."""
+        return self.back_radius + self.edge_gap
 
     @property
     def u_back(self) -> float:
@@ -104,7 +112,7 @@ class RibSpec:
     @property
     def z_base(self) -> float:
         """The base line the rib stands on (z, mm)."""
-        return -(self.r_in + self.base)
+        return -(self.back_radius + self.base)
 
     @property
     def slot_width(self) -> float:
@@ -349,11 +357,11 @@ def rib_clearance(spec, P, T, N, i: int, j: int) -> float:
                for a, b, t in ((i, j, T[i]), (j, i, -T[j])))
 
 
-def rib_frames(spec, P, T, N, min_gap: float) -> list[int]:
-    """The frames that carry a rib: every one, in turn, whose rib stays ``min_gap`` (mm) clear
-    of the last rib's (and the last of the first's, round the loop)."""
-    keep = [0]
-    for i in range(1, len(P)):
+def rib_frames(spec, P, T, N, min_gap: float, first: int = 0) -> list[int]:
+    """The frames that carry a rib: from ``first``, every one in turn whose rib stays
+    ``min_gap`` (mm) clear of the last rib's (and the last of the first's, round the loop)."""
+    keep = [first]
+    for i in range(first + 1, len(P)):
         if rib_clearance(spec, P, T, N, keep[-1], i) >= min_gap:
             keep.append(i)
     while len(keep) > 2 and rib_clearance(spec, P, T, N, keep[-1], keep[0]) < min_gap:
