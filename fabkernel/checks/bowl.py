@@ -45,6 +45,10 @@ FREE_FALL_REACH_MM = 1000.0
 CUT_SQUARE_MM = 300.0
 #: points per edge of a coping cut
 CUT_SAMPLES = 361
+#: a cut narrower than this share of the typical one (a piece's end in the frame's plane) is
+#: made again this far (mm) along the lip either side
+JOINT_NARROW = 0.9
+JOINT_SHIFT_MM = 2.0
 #: shares of the riding arc (below the coping's groove) at which its radius is measured
 ARC_SHARES = (0.2, 0.5, 0.8)
 #: the round face is sampled on this grid (u x v)
@@ -216,7 +220,30 @@ class CopingCut:
 
 def coping_cuts(solids, ids, frames, z_deck: float) -> list[CopingCut]:
     """The coping pipes (``solids``, named ``ids``) cut by every frame's plane (the plane
-    through the lip point square to the lip), within CUT_SQUARE_MM of the lip point."""
+    through the lip point square to the lip), within CUT_SQUARE_MM of the lip point. Where a
+    piece's end lies in the frame's plane the cut catches only part of the ring: a cut much
+    narrower than most is made again JOINT_SHIFT_MM either side, and the widest kept."""
+    faces = [(pid, f, f.bounding_box(optimal=False)) for pid, solid in zip(ids, solids) for f in solid.faces()]
+    out = []
+    for i, (L, T, N) in enumerate(zip(frames.points, frames.tangents, frames.inward)):
+        cut = _cut(faces, i, L, T, N, z_deck, 0.0)
+        if cut is not None:
+            out.append(cut)
+    if not out:
+        return out
+    widths = [caliper_width(np.column_stack([c.x, c.z])) for c in out]
+    typical = float(np.median(widths))
+    for k, (c, w) in enumerate(zip(out, widths)):
+        if w < JOINT_NARROW * typical:
+            L, T, N = frames.points[c.frame], frames.tangents[c.frame], frames.inward[c.frame]
+            again = [x for x in (_cut(faces, c.frame, L, T, N, z_deck, d) for d in (-JOINT_SHIFT_MM, JOINT_SHIFT_MM))
+                     if x is not None]
+            out[k] = max([c] + again, key=lambda x: caliper_width(np.column_stack([x.x, x.z])))
+    return out
+
+
+def _cut(faces, i: int, L, T, N, z_deck: float, shift: float) -> CopingCut | None:
+    """Frame ``i``'s cut of the coping's faces, by its plane moved ``shift`` mm along the lip."""
     from OCP.BRepAdaptor import BRepAdaptor_Curve
     from OCP.BRepAlgoAPI import BRepAlgoAPI_Section
     from OCP.TopAbs import TopAbs_EDGE
@@ -224,34 +251,32 @@ def coping_cuts(solids, ids, frames, z_deck: float) -> list[CopingCut]:
     from OCP.TopoDS import TopoDS
     from OCP.gp import gp_Dir, gp_Pln, gp_Pnt
 
-    faces = [(pid, f, f.bounding_box(optimal=False)) for pid, solid in zip(ids, solids) for f in solid.faces()]
     half = CUT_SQUARE_MM / 2.0
-    out = []
-    for i, (L, T, N) in enumerate(zip(frames.points, frames.tangents, frames.inward)):
-        near = [(pid, f) for pid, f, bb in faces
-                if bb.min.X - half <= L[0] <= bb.max.X + half and bb.min.Y - half <= L[1] <= bb.max.Y + half
-                and _box_crosses(bb, L, T)]
-        if not near:
-            continue
-        plane = gp_Pln(gp_Pnt(*map(float, L)), gp_Dir(*map(float, T)))
-        pts, parts = [], []
-        for pid, f in near:
-            sec = BRepAlgoAPI_Section(f.wrapped, plane)
-            exp = TopExp_Explorer(sec.Shape(), TopAbs_EDGE)
-            while exp.More():
-                c, kept = BRepAdaptor_Curve(TopoDS.Edge_s(exp.Current())), False
-                for u in np.linspace(c.FirstParameter(), c.LastParameter(), CUT_SAMPLES):
-                    p = c.Value(float(u))
-                    if abs(p.X() - L[0]) <= half and abs(p.Y() - L[1]) <= half:
-                        pts.append((p.X(), p.Y(), p.Z()))
-                        kept = True
-                if kept and pid not in parts:
-                    parts.append(pid)
-                exp.Next()
-        if pts:
-            Q = np.array(pts) - L
-            out.append(CopingCut(i, L, tuple(parts), Q @ N, Q[:, 2] + L[2] - z_deck))
-    return out
+    O = np.asarray(L, float) + shift * np.asarray(T, float)
+    near = [(pid, f) for pid, f, bb in faces
+            if bb.min.X - half <= O[0] <= bb.max.X + half and bb.min.Y - half <= O[1] <= bb.max.Y + half
+            and _box_crosses(bb, O, T)]
+    if not near:
+        return None
+    plane = gp_Pln(gp_Pnt(*map(float, O)), gp_Dir(*map(float, T)))
+    pts, parts = [], []
+    for pid, f in near:
+        sec = BRepAlgoAPI_Section(f.wrapped, plane)
+        exp = TopExp_Explorer(sec.Shape(), TopAbs_EDGE)
+        while exp.More():
+            c, kept = BRepAdaptor_Curve(TopoDS.Edge_s(exp.Current())), False
+            for u in np.linspace(c.FirstParameter(), c.LastParameter(), CUT_SAMPLES):
+                p = c.Value(float(u))
+                if abs(p.X() - O[0]) <= half and abs(p.Y() - O[1]) <= half:
+                    pts.append((p.X(), p.Y(), p.Z()))
+                    kept = True
+            if kept and pid not in parts:
+                parts.append(pid)
+            exp.Next()
+    if not pts:
+        return None
+    Q = np.array(pts) - L
+    return CopingCut(i, L, tuple(parts), Q @ N, Q[:, 2] + L[2] - z_deck)
 
 
 def _box_crosses(bb, p, n) -> bool:
