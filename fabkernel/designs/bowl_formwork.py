@@ -56,10 +56,10 @@ def validate(spec: RibsSpec, deck_width_mm: float) -> list[str]:
     return []
 
 
-def _prototype(spec, profile, sides, piece, index: int, thickness: float, who: str):
+def _prototype(spec, slots, sides, piece, index: int, thickness: float, who: str):
     """A rib piece as a solid in its frame's own axes (x inward, y up, z along the lip),
-    centred on the frame's plane: the profile's exact arc and lines, less its slots and their
-    dog-bones, within its joints' sides (:func:`fabkernel.parts.ribs.joint_sides`), extruded
+    centred on the frame's plane: the profile's exact arc and lines, less its slots (at the
+    angles ``slots``) and their dog-bones, within its joints' sides (:func:`fabkernel.parts.ribs.joint_sides`), extruded
     ``thickness``. Every frame's rib is this, placed (:func:`_frame_location`)."""
     from build123d import Edge, Face, Polyline, Solid, Vector, Wire
 
@@ -81,7 +81,7 @@ def _prototype(spec, profile, sides, piece, index: int, thickness: float, who: s
                  Edge.make_line(v(corners[4]), v(corners[0]))])
     solid = Solid.extrude(Face(wire), Vector(0.0, 0.0, thickness))
     lo, hi = piece.angles
-    for sa in (x for x in _slot_angles(spec) if lo <= x <= hi):
+    for sa in (x for x in slots if lo <= x <= hi):
         rect, centres = slot_shape(spec, sa, 5.0)
         cut = polygon(rect)
         for c in centres:
@@ -93,12 +93,6 @@ def _prototype(spec, profile, sides, piece, index: int, thickness: float, who: s
         grown = sides[index - 1].buffer(JOINT_CLEARANCE_MM, quad_segs=8)
         solid = solid.cut(polygon(np.asarray(grown.exterior.coords)[:-1]))
     return checked_solid(solid, who, "plywood")
-
-
-def _slot_angles(spec):
-    from ..parts.ribs import batten_stations
-
-    return batten_stations(spec)
 
 
 def _shift(c, z):
@@ -120,7 +114,8 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[F
     far the battens are set down."""
     from ..forms.transition import lip_edge
     from ..parts.battens import askew, batten_solid, excursions, reach_into_shell, seat
-    from ..parts.ribs import RibSpec, arc_point, joint_sides, make_rib, place, profile_polygon, rib_clearance, rib_frames
+    from ..parts.ribs import (RibSpec, arc_point, batten_stations, joint_sides, make_rib, place, profile_polygon,
+                              rib_clearance, rib_frames)
 
     ribs, bowl, sheets = project.section("ribs"), project.section("bowl"), project.section("sheets")
     row = tables.sheet_materials()[ribs.material]
@@ -142,7 +137,7 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[F
     P, T, N, s_kept = fr.points[keep], fr.tangents[keep], fr.inward[keep], np.asarray(fr.s, float)[keep]
     k = len(P)
     clear = min(rib_clearance(spec, P, T, N, i, (i + 1) % k) for i in range(k))
-    slots = _slot_angles(spec)
+    slots = batten_stations(spec)
     centres = [place(p, n, arc_point(spec, spec.r_in + spec.batten_height / 2.0, slots)) for p, n in zip(P, N)]
     # a batten crossing a rib askew needs a wider slot: its section is wider in the rib's plane
     # and it moves sideways across the half thickness it runs in; and a straight batten flush
@@ -164,7 +159,7 @@ def formwork(project, lip, shell) -> tuple[list[Part], list[Joint], dict, list[F
     rib = make_rib(spec, 0, "rib")
     body = profile_polygon(spec)
     sides = joint_sides(spec, body, rib.joints)
-    protos = [_prototype(spec, body, sides, piece, i, t_ply, f"rib {piece.id}") for i, piece in enumerate(rib.pieces)]
+    protos = [_prototype(spec, rib.slots, sides, piece, i, t_ply, f"rib {piece.id}") for i, piece in enumerate(rib.pieces)]
     for i, (p, n) in enumerate(zip(P, N)):
         where = _frame_location(p, n)
         for piece, proto in zip(rib.pieces, protos):
