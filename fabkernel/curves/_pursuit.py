@@ -22,7 +22,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.interpolate import CubicSpline
+
+
+def _njit(f):
+    return njit(cache=True, nogil=True)(f)
 
 #: Step of the walker as a share of r_min: each step turns at most this many radians.
 PURSUIT_STEP_SHARE = 1.0 / 40.0
@@ -108,31 +113,132 @@ def _box(Y: np.ndarray, half: int) -> np.ndarray:
     return (c[i + half + 1] - c[i - half]) / (2 * half + 1)
 
 
-def _any_perp(d: np.ndarray) -> np.ndarray:
-    w = np.cross(d, [0.0, 0.0, 1.0])
-    if np.linalg.norm(w) < 1e-9:
-        w = np.cross(d, [1.0, 0.0, 0.0])
-    return w / np.linalg.norm(w)
+def _walk(D, T, sd, d, h, hd, L0, gain, n_ant, r_walk, turn, dturn, win, min_adv, max_steps):
+    """The walk itself, compiled (:func:`numba.njit`; a step in numpy cost 0.1-0.2 ms, most of
+    a fit's time): the positions, step ``h`` apart, and the movement arc length of each one's
+    foot. Arguments as :func:`pursue` derives them."""
+    nD = D.shape[0]
+    out = np.empty((max_steps + 1, 3))
+    feet = np.empty(max_steps + 1)
+    y = D[0].copy()
+    d = d.copy()
+    omega = np.zeros(3)  # rotation of the heading per step (axis * angle)
+    out[0] = y
+    feet[0] = 0.0
+    m = 1
+    j = 0  # foot index on D
+    cos_turn, cos_cap, tan_cap = math.cos(turn), math.cos(0.95 * math.pi), math.tan(0.475 * math.pi)
+    for _ in range(max_steps):
+        # foot: nearest movement sample in a short forward window (never backwards)
+        hi = min(j + win + 1, nD)
+        k = _nearest_ahead(D, y, j, hi)
+        # keep advancing while the foot sits at the window's end
+        while k == hi - 1 and hi < nD:
+            j, hi = k, min(k + win + 1, nD)
+            k = _nearest_ahead(D, y, j, hi)
+        # the foot moves on at least PURSUIT_MIN_PROGRESS of a step, so the walker cannot
+        # stall beside the movement
+        j = min(max(k, j + min_adv), nD - 1)
+        if j >= nD - 1:
+            # at the end: stop on reaching the last point or once it is behind the walker
+            rest = D[nD - 1] - y
+            if _norm3(rest) <= h or _dot3(rest, d) <= 0.0:
+                break
+        e = _norm3(D[j] - y)
+        L = L0 + gain * e
+        # anticipate: the movement's tangent x ahead meets the heading line at a corner c
+        # ahead with angle phi; a fillet of radius r_min must start r tan(phi/2) before it
+        for i in range(j + 1, min(j + 1 + n_ant, nD)):
+            ca = min(max(T[i, 0] * d[0] + T[i, 1] * d[1] + T[i, 2] * d[2], -1.0), 1.0)
+            r0, r1, r2 = D[i, 0] - y[0], D[i, 1] - y[1], D[i, 2] - y[2]
+            if ca >= cos_turn:
+                continue  # the tangent there turns less than a step does
+            sin2 = max(1.0 - ca * ca, 1e-12)
+            corner = (r0 * d[0] + r1 * d[1] + r2 * d[2] - ca * (r0 * T[i, 0] + r1 * T[i, 1] + r2 * T[i, 2])) / sin2
+            # r tan(phi / 2), phi at most 0.95 pi
+            lead = r_walk * (math.sqrt(sin2) / (1.0 + ca) if ca > cos_cap else tan_cap)
+            if lead >= corner:
+                L = max(L, (i - j) * hd + L0)
+        t_idx = min(j + int(math.ceil(L / hd)), nD - 1)
+        # a target inside the walker's turning circle cannot be reached (it would orbit it):
+        # slide it along the movement until it can, |g|^2 >= 2 r_min * (lateral offset)
+        while t_idx < nD - 1:
+            g = D[t_idx] - y
+            f = _dot3(g, d)
+            gg = _dot3(g, g)
+            lat2 = max(gg - f * f, 0.0)
+            if gg >= 2.0 * r_walk * math.sqrt(lat2) or f > r_walk:
+                break
+            t_idx = min(t_idx + win, nD - 1)
+        g = D[t_idx] - y
+        gn = _norm3(g)
+        if gn > 1e-12:
+            g = g / gn
+            c = min(max(_dot3(d, g), -1.0), 1.0)
+            axis = _cross3(d, g)
+            an = _norm3(axis)
+            if an < 1e-12:  # straight ahead or straight behind
+                axis = omega.copy() if _norm3(omega) > 0 else _any_perp(d)
+                an = _norm3(axis)
+            want = axis / an * min(math.acos(c), turn)
+            # the steering itself moves at a limited rate: curvature ramps up and down over
+            # PURSUIT_RAMP_SHARE * r_min, so the path is curvature-continuous and a cubic
+            # spline can follow it without overshooting the radius
+            dw = want - omega
+            dn = _norm3(dw)
+            if dn > dturn:
+                dw = dw * (dturn / dn)
+            omega = omega + dw
+        d = _rotate(d, omega)
+        y = y + h * d
+        out[m] = y
+        feet[m] = sd[j]
+        m += 1
+    return out[:m], feet[:m]
 
 
-def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b of two 3-vectors (np.cross's own checks cost more than the product, and the
-    walker asks for thousands)."""
+def _nearest_ahead(D, y, lo, hi):
+    best, k = np.inf, lo
+    for i in range(lo, hi):
+        v = (D[i, 0] - y[0]) ** 2 + (D[i, 1] - y[1]) ** 2 + (D[i, 2] - y[2]) ** 2
+        if v < best:
+            best, k = v, i
+    return k
+
+
+def _any_perp(d):
+    w = _cross3(d, np.array([0.0, 0.0, 1.0]))
+    if _norm3(w) < 1e-9:
+        w = _cross3(d, np.array([1.0, 0.0, 0.0]))
+    return w / _norm3(w)
+
+
+def _dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross3(a, b):
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-def _norm3(v: np.ndarray) -> float:
-    return math.sqrt(v @ v)
+def _norm3(v):
+    return math.sqrt(_dot3(v, v))
 
 
-def _rotate(v: np.ndarray, omega: np.ndarray) -> np.ndarray:
+def _rotate(v, omega):
     """v rotated by the rotation vector omega (Rodrigues), renormalised."""
     a = _norm3(omega)
     if a < 1e-15:
         return v
     k = omega / a
-    out = v * math.cos(a) + _cross3(k, v) * math.sin(a) + k * (k @ v) * (1.0 - math.cos(a))
+    out = v * math.cos(a) + _cross3(k, v) * math.sin(a) + k * _dot3(k, v) * (1.0 - math.cos(a))
     return out / _norm3(out)
+
+
+# compiled on first use and kept in numba's cache beside the module (numba comes with cadquery)
+_nearest_ahead, _any_perp, _dot3, _cross3, _norm3, _rotate = (
+    _njit(f) for f in (_nearest_ahead, _any_perp, _dot3, _cross3, _norm3, _rotate))
+_walk = _njit(_walk)
 
 
 def pursue(points: np.ndarray, r_min: float, margin: float = PURSUIT_RADIUS_MARGIN) -> Pursuit:
@@ -148,83 +254,13 @@ def pursue(points: np.ndarray, r_min: float, margin: float = PURSUIT_RADIUS_MARG
     r_walk = margin * r_min
     turn = h / r_walk
     dturn = turn * h / (PURSUIT_RAMP_SHARE * r_min)
-    omega = np.zeros(3)  # rotation of the heading per step (axis * angle)
-    # distances ahead at which the movement is inspected for turns to start early
-    x_ahead = np.arange(1, n_ant + 1) * hd
-
-    y = D[0].copy()
     # first heading: towards the movement one look-ahead on (its tangent if that is no chord)
     first = D[min(int(L0 / hd), nD - 1)] - D[0]
-    d = _unit(first) if np.linalg.norm(first) > 0 else T[0]
-    j = 0  # foot index on D
-    out = [y.copy()]
-    feet = [0.0]
+    d0 = _unit(first) if np.linalg.norm(first) > 0 else T[0]
     max_steps = int(4 * sd[-1] / h) + 1000
     win = max(int(3 * h / hd), 4)
     min_adv = max(int(round(PURSUIT_MIN_PROGRESS * h / hd)), 1)
-    for _ in range(max_steps):
-        # foot: nearest movement sample in a short forward window (never backwards)
-        hi = min(j + win + 1, nD)
-        k = j + int(np.argmin(np.einsum("ij,ij->i", D[j:hi] - y, D[j:hi] - y)))
-        # keep advancing while the foot sits at the window's end
-        while k == hi - 1 and hi < nD:
-            j, hi = k, min(k + win + 1, nD)
-            k = j + int(np.argmin(np.einsum("ij,ij->i", D[j:hi] - y, D[j:hi] - y)))
-        # the foot moves on at least PURSUIT_MIN_PROGRESS of a step, so the walker cannot
-        # stall beside the movement
-        j = min(max(k, j + min_adv), nD - 1)
-        if j >= nD - 1:
-            # at the end: stop on reaching the last point or once it is behind the walker
-            rest = D[-1] - y
-            if _norm3(rest) <= h or rest @ d <= 0.0:
-                break
-        e = _norm3(D[j] - y)
-        L = L0 + PURSUIT_RETURN_GAIN * e
-        # anticipate: the movement's tangent at x ahead meets the heading line at a corner
-        # c ahead with angle phi; a fillet of radius r_min must start r tan(phi/2) before it
-        a = slice(j + 1, min(j + 1 + n_ant, nD))
-        Ta = T[a]
-        ca = np.clip(Ta @ d, -1.0, 1.0)
-        rel = D[a] - y
-        sin2 = np.maximum(1.0 - ca * ca, 1e-12)
-        corner = (rel @ d - ca * np.einsum("ij,ij->i", rel, Ta)) / sin2
-        phi = np.arccos(ca)
-        lead = r_walk * np.tan(np.minimum(phi, np.pi * 0.95) / 2.0)
-        late = (phi > turn) & (lead >= corner)
-        if late.any():
-            L = max(L, x_ahead[: len(ca)][late].max() + L0)
-        t_idx = min(j + int(np.ceil(L / hd)), nD - 1)
-        # a target inside the walker's turning circle cannot be reached (it would orbit it):
-        # slide it along the movement until it can, |g|^2 >= 2 r_min * (lateral offset)
-        while t_idx < nD - 1:
-            g = D[t_idx] - y
-            f = g @ d
-            lat2 = max(g @ g - f * f, 0.0)
-            if g @ g >= 2.0 * r_walk * np.sqrt(lat2) or f > r_walk:
-                break
-            t_idx = min(t_idx + win, nD - 1)
-        g = D[t_idx] - y
-        gn = _norm3(g)
-        if gn > 1e-12:
-            g = g / gn
-            c = min(max(float(d @ g), -1.0), 1.0)
-            axis = _cross3(d, g)
-            an = _norm3(axis)
-            if an < 1e-12:  # straight ahead or straight behind
-                axis = omega if _norm3(omega) > 0 else _any_perp(d)
-                an = _norm3(axis)
-            want = axis / an * min(math.acos(c), turn)
-            # the steering itself moves at a limited rate: curvature ramps up and down over
-            # PURSUIT_RAMP_SHARE * r_min, so the path is curvature-continuous and a cubic
-            # spline can follow it without overshooting the radius
-            dw = want - omega
-            dn = _norm3(dw)
-            if dn > dturn:
-                dw *= dturn / dn
-            omega = omega + dw
-        d = _rotate(d, omega)
-        y = y + h * d
-        out.append(y.copy())
-        feet.append(sd[j])
-    path = _box(_box(np.asarray(out), int(PURSUIT_SMOOTH_SHARE * r_min / h)), int(PURSUIT_SMOOTH_SHARE * r_min / h))
-    return Pursuit(path=path, sigma=np.maximum.accumulate(np.asarray(feet)), h=h, movement_s=s_pts)
+    out, feet = _walk(D, T, sd, np.asarray(d0, float), h, hd, L0, PURSUIT_RETURN_GAIN, n_ant, r_walk, turn, dturn,
+                      win, min_adv, max_steps)
+    path = _box(_box(out, int(PURSUIT_SMOOTH_SHARE * r_min / h)), int(PURSUIT_SMOOTH_SHARE * r_min / h))
+    return Pursuit(path=path, sigma=np.maximum.accumulate(feet), h=h, movement_s=s_pts)
