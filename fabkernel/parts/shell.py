@@ -313,7 +313,10 @@ def shell_quantities(shell: ShellSolid, volume_mm3: float, solid=None) -> dict[s
     solid = shell.solid if solid is None else solid
     fr = shell.frames
     ride, flat = riding_faces(shell, solid)[0], max(_flat_faces_at(solid, fr.level - fr.radius), key=face_area)
-    z_under = solid.bounding_box().min.Z
+    # the underside is the lowest level face (the solid's box is no measure of it: OCC's box
+    # of a lofted face encloses its poles, which may dip below the face itself)
+    z_under = min(f.bounding_box().min.Z for f in solid.faces()
+                  if abs(f.bounding_box().max.Z - f.bounding_box().min.Z) < 1e-6)
     under = _flat_faces_at(solid, z_under)
     a_flat = face_area(flat)
     if len(under) != 1 or abs(face_area(under[0]) - a_flat) > 1e-6 * a_flat \
