@@ -270,6 +270,7 @@ def windows_main(decimate: int) -> int:
     paths = shared_recordings()
     if paths is None:
         return 1
+    print(f"compiled steps of the fit (the walker, the basis) loaded or compiled: {_warm_up():.1f} s, not timed below")
     rows, nearest = [], []
     for path in paths:
         f = path.name
@@ -326,6 +327,18 @@ def windows_main(decimate: int) -> int:
 
 #: The markers whose whole-recording curve --windows also times (the longest of them).
 WHOLE_MARKERS = ("LELB", "RELB", "LKNE", "RKNE")
+
+
+def _warm_up() -> float:
+    """Seconds of a first r_min fit of a small curve: numba compiles the fit's steps on their
+    first use after an install (then loads them from its cache beside the modules), which a
+    designer pays once, not per fit."""
+    from fabkernel.curves.fit import fit
+
+    s = np.linspace(0.0, np.pi, 40)
+    t = time.perf_counter()
+    fit(np.column_stack([60.0 * np.cos(s), 60.0 * np.sin(s), 0.0 * s]), tol=1.0, r_min=R_MIN)
+    return time.perf_counter() - t
 
 
 def _nearest_seconds(P: np.ndarray, label: str) -> float:
