@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from fabkernel.curves import _pursuit, _rmin
 from fabkernel.curves._bspline import _Spline
@@ -98,38 +99,30 @@ def _reseat(pb: _Problem, sp: _Spline, u0: np.ndarray, r_min: float) -> np.ndarr
 def _nearest_in_window(S: np.ndarray, X: np.ndarray, start: np.ndarray, reach: int, lo: int, hi: int,
                        wrap: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """For each point X[i], the index of the nearest of the samples S[start[i] - reach ..
-    start[i] + reach] (clipped to [lo, hi], or wrapped round all of S) and its distance.
+    start[i] + reach] (clipped to [lo, hi], or wrapped round all of S) and its distance; of
+    samples equally near, the first in the window. Every sample of every window is measured,
+    in compiled code (:func:`_window_scan`)."""
+    near, d2 = _window_scan(np.ascontiguousarray(S, float), np.ascontiguousarray(X, float),
+                            np.asarray(start, np.int64), int(reach), int(lo), int(hi), bool(wrap))
+    return near, np.sqrt(d2)
 
-    Exact, without measuring every sample of every window: the window is cut into blocks of
-    about sqrt(2 reach) samples; no sample of a block is nearer than its middle sample's
-    distance less half the block's length along S (the longest step between samples bounds
-    it), so only the blocks that can hold a sample nearer than the nearest middle are
-    measured sample by sample."""
-    n = 2 * reach + 1
-    m = max(int(np.sqrt(n)), 1)
-    nb = -(-n // m)
-    step = np.linalg.norm(np.diff(np.vstack([S, S[:1]]) if wrap else S, axis=0), axis=1)
-    slack = 0.5 * m * (step.max() if len(step) else 0.0) * (1.0 + 1e-9)
 
-    def index(first, o):  # window offsets from the windows' starts -> sample indices, clipped or wrapped
-        c = first[:, None] - reach + o
-        return np.mod(c, len(S)) if wrap else np.clip(c, lo, hi)
-
-    mid = np.minimum(np.arange(nb) * m + m // 2, n - 1)
-    dm = np.linalg.norm(S[index(start, mid[None, :])] - X[:, None, :], axis=2)  # the blocks' middles
-    pi, pb = np.nonzero(dm - slack <= dm.min(axis=1, keepdims=True))  # the blocks that can hold the nearest
-    o = pb[:, None] * m + np.arange(m)[None, :]
-    valid = o < n
-    c = index(start[pi], np.minimum(o, n - 1))
-    d2 = ((S[c] - X[pi, None, :]) ** 2).sum(axis=2)
-    d2[~valid] = np.inf
-    k = d2.argmin(axis=1)
-    rows = np.arange(len(pi))
-    best_c, best_d = c[rows, k], d2[rows, k]
-    # the nearest pair of each point: by distance, then the earliest in the window
-    order = np.lexsort((pb, best_d, pi))
-    first = order[np.r_[True, pi[order][1:] != pi[order][:-1]]]
-    return best_c[first], np.sqrt(best_d[first])
+@njit(cache=True, nogil=True)
+def _window_scan(S, X, start, reach, lo, hi, wrap):
+    n = S.shape[0]
+    near = np.empty(X.shape[0], np.int64)
+    best = np.empty(X.shape[0])
+    for i in range(X.shape[0]):
+        bd, bc = np.inf, 0
+        for o in range(-reach, reach + 1):
+            c = start[i] + o
+            c = c % n if wrap else min(max(c, lo), hi)
+            dx, dy, dz = S[c, 0] - X[i, 0], S[c, 1] - X[i, 1], S[c, 2] - X[i, 2]
+            d = dx * dx + dy * dy + dz * dz
+            if d < bd:
+                bd, bc = d, c
+        near[i], best[i] = bc, bd
+    return near, best
 
 
 def _rounded_problem(pb: _Problem, r_min: float, margin: float, tol: float) -> tuple[_Problem, np.ndarray, np.ndarray]:
