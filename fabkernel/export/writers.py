@@ -8,11 +8,16 @@ A writer that reads nothing of a Build but its parts' ids, families, materials, 
 shapes (the STEP file, the rendered preview) is marked ``on_worker``: given the caller's
 Workers, it runs on one of them while this process writes the rest. What it needs travels as
 bare BRep shapes (about 0.2 s each way on the example), and nothing else of the Build does.
+Those writers' files are also kept from one write to the next: given the BuildCache, a write
+into the folder of the last one links their files from it when every part's shape is the
+very object they were written from and the files are as written (a rebuild that changed no
+part does not write its STEP file again).
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Mapping
@@ -149,8 +154,9 @@ def write_outputs(build, out_dir: str | os.PathLike, *, writers: Iterable[str] |
     folder as a whole only when every one succeeded. Returns the final path of every file,
     keyed as the writers key them. Options the writers read: ``progress`` (a callable taking a
     line), ``workers`` (fabkernel.parallel.Workers: the nester's seeds run on them), ``cache``
-    (the BuildCache of the build: a layout of unchanged flat parts is kept), ``size`` (the
-    preview's pixels)."""
+    (the BuildCache of the build: a layout of unchanged flat parts is kept, and so are the STEP
+    file and the preview of the last write into ``out_dir`` when no part changed), ``size``
+    (the preview's pixels)."""
     names = [n for n in (build.writers if writers is None else writers) if n not in set(skip)]
     unknown = [n for n in names if n not in WRITERS]
     if unknown:
@@ -158,16 +164,27 @@ def write_outputs(build, out_dir: str | os.PathLike, *, writers: Iterable[str] |
     out = Path(out_dir)
     written: dict[str, Path] = {}
     workers = options.get("workers")
-    away = [n for n in names if WRITERS[n].on_worker] if workers is not None and workers.n > 1 else []
+    cache = options.get("cache")
     with atomic_dir(out) as tmp:
+        # a writer that reads only the parts' shapes finds its files of the last write into
+        # this folder still right when every shape is the one it wrote (a rebuild that moved
+        # no part): they are linked into the new folder, not written again
+        kept = {n: f for n in names if WRITERS[n].on_worker
+                for f in [_kept_files(cache, n, build, options, out, tmp)] if f is not None}
+        away = [n for n in names if WRITERS[n].on_worker and n not in kept] \
+            if workers is not None and workers.n > 1 else []
         pending = None
         if away:  # sent first: the workers write them while this process writes the rest
             sent = {k: options[k] for k in ("size",) if k in options}
             pending = workers.map_async(_write_on_worker, [(n, str(tmp), sent) for n in away], context=_shapes_only(build))
         try:
-            found = {n: WRITERS[n].write(build, tmp, options) for n in names if n not in away}
+            found = dict(kept)
+            found.update({n: WRITERS[n].write(build, tmp, options) for n in names if n not in away and n not in kept})
             if pending is not None:
                 found.update(zip(away, pending.result()))
+            for n in names:
+                if WRITERS[n].on_worker and n not in kept:
+                    _remember(cache, n, build, options, out, tmp, found[n])
         except BaseException:
             if pending is not None:
                 pending.cancel()
@@ -176,3 +193,62 @@ def write_outputs(build, out_dir: str | os.PathLike, *, writers: Iterable[str] |
             for key, path in found[name].items():
                 written[key] = out / Path(path).relative_to(tmp)
     return written
+
+
+def _shapes_key(name: str, build, options) -> tuple[tuple, tuple]:
+    """What an ``on_worker`` writer's files depend on (:func:`_shapes_only`), as (values
+    compared by equality, the shapes, compared by identity: a rebuild keeps the very shape
+    object of every part it did not make again)."""
+    parts = [p for p in build.model.parts if p.shape is not None]
+    values = (name, build.model.name, frozenset(build.checked),
+              tuple((p.id, p.family, p.material, tuple(p.colour)) for p in parts),
+              options.get("size") if name == "preview" else None)
+    return values, tuple(p.shape for p in parts)
+
+
+def _stamp(path: Path) -> tuple[int, int]:
+    st = path.stat()
+    return st.st_size, st.st_mtime_ns
+
+
+def _remember(cache, name: str, build, options, out: Path, tmp: Path, files: Mapping[str, Path]) -> None:
+    """Keep in the BuildCache what writer ``name`` wrote and from what, for :func:`_kept_files`."""
+    if cache is None:
+        return
+    rel = {k: Path(p).relative_to(tmp) for k, p in files.items()}
+    if not all((tmp / r).is_file() for r in rel.values()):
+        return  # only single files are kept (a folder's contents could change unseen)
+    cache.keep(("written", name), (out.resolve(), _shapes_key(name, build, options),
+                                   {k: (r, _stamp(tmp / r)) for k, r in rel.items()}))
+
+
+def _kept_files(cache, name: str, build, options, out: Path, tmp: Path) -> dict[str, Path] | None:
+    """Writer ``name``'s files of the last write into ``out``, linked into ``tmp``, if every
+    shape it read is the one it reads now and every file is as it was written (size and
+    modification time); None otherwise (the writer then writes)."""
+    if cache is None:
+        return None
+    last = cache.find(("written", name))
+    if last is None:
+        return None
+    folder, (values, shapes), files = last
+    now_values, now_shapes = _shapes_key(name, build, options)
+    if folder != out.resolve() or values != now_values or len(shapes) != len(now_shapes) \
+            or any(a is not b for a, b in zip(shapes, now_shapes)):
+        return None
+    for rel, stamp in files.values():
+        old = out / rel
+        if not old.is_file() or _stamp(old) != stamp:
+            return None
+    found = {}
+    for key, (rel, _) in files.items():
+        (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+        try:
+            os.link(out / rel, tmp / rel)
+        except OSError:
+            shutil.copy2(out / rel, tmp / rel)
+        found[key] = tmp / rel
+    progress = options.get("progress")
+    if progress is not None:
+        progress(f"{name}: kept from the last write (no part changed)")
+    return found
