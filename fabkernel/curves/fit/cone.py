@@ -107,6 +107,7 @@ class Cone:
             cones += [clarabel.SecondOrderConeT(4)] * N
         self.G, self.h, self.cones = sps.vstack(G, format="csc"), np.concatenate(h), cones
         self._band_rows = len(self.h) - 4 * N + 4 * np.arange(N) if banded else None
+        self._solver = None
 
     def solve(self, band: np.ndarray | None = None) -> _Spline | None:
         """The optimal curve (within ``band``, mm per point, if the program is banded), or None
@@ -118,10 +119,15 @@ class Cone:
         if self._band_rows is not None:
             h = h.copy()
             h[self._band_rows] = band
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        settings.tol_gap_abs = settings.tol_gap_rel = FIT_CONE_GAP
-        sol = clarabel.DefaultSolver(self.H, self.g, self.G, h, self.cones, settings).solve()
+        if self._solver is None or not self._solver.is_data_update_allowed():
+            settings = clarabel.DefaultSettings()
+            settings.verbose = False
+            settings.tol_gap_abs = settings.tol_gap_rel = FIT_CONE_GAP
+            self._solver = clarabel.DefaultSolver(self.H, self.g, self.G, h, self.cones, settings)
+        else:
+            # another rung: only the bands change, and the solver keeps what it set up
+            self._solver.update(b=h)
+        sol = self._solver.solve()
         if str(sol.status) not in ("Solved", "AlmostSolved"):
             return None
         Q = np.asarray(sol.x).reshape(-1, 3)
