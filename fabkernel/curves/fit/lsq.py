@@ -86,14 +86,12 @@ class _Problem:
         wq = wq * np.repeat(lam_tot, nq)
         D2 = sp.design_d2(uq)
         G = D2.T @ sps.diags(wq) @ D2
-        N = A.T @ A + G
+        N = (A.T @ A + G).tocsc()
         rhs = A.T @ self.X
-        Pl = None if sp.periodic else _banded_solve(N, rhs, sp.k)
-        if Pl is None:
-            try:
-                Pl = spsolve(N.tocsc(), rhs)
-            except Exception as exc:  # pragma: no cover - SuperLU failures are rare
-                raise GeometryError(f"least-squares system failed ({exc})") from None
+        try:
+            Pl = spsolve(N, rhs)
+        except Exception as exc:  # pragma: no cover - SuperLU failures are rare
+            raise GeometryError(f"least-squares system failed ({exc})") from None
         Pl = np.asarray(Pl).reshape(-1, 3)
         if not np.isfinite(Pl).all():
             raise GeometryError("least-squares system is singular")
@@ -112,21 +110,6 @@ class _Problem:
 
     def residual(self, sp: _Spline, u: np.ndarray) -> np.ndarray:
         return np.linalg.norm(sp(u) - self.X, axis=1)
-
-
-def _banded_solve(N: sps.spmatrix, rhs: np.ndarray, k: int) -> np.ndarray | None:
-    """N x = rhs for the normal matrix of an open curve, which is symmetric with k bands below
-    its diagonal: a band Cholesky (LAPACK), or None if N is not positive definite there."""
-    from scipy.linalg import LinAlgError, solveh_banded
-
-    n = N.shape[0]
-    ab = np.zeros((k + 1, n))
-    for d in range(k + 1):
-        ab[d, : n - d] = N.diagonal(-d)
-    try:
-        return solveh_banded(ab, rhs, lower=True, check_finite=False)
-    except (LinAlgError, ValueError):
-        return None
 
 
 def _insert_knots(sp: _Spline, spans: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
