@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sps
-from numba import njit
 from scipy.interpolate import BSpline
 
 from fabkernel.errors import GeometryError
@@ -63,104 +62,85 @@ class _Spline:
             self._derivs[nu] = self._bs.derivative(nu)
         return self._derivs[nu](u)
 
-    def _matrix(self, first: np.ndarray, vals: np.ndarray) -> sps.csr_matrix:
-        """The sparse matrix of rows of k + 1 basis values from scipy coefficient ``first``,
-        one column per stored pole (periodic coefficients folded)."""
-        n, k1 = vals.shape
-        cols = self.fold[first[:, None] + np.arange(k1)[None, :]]
-        M = sps.csr_matrix((vals.ravel(), cols.ravel(), np.arange(0, n * k1 + 1, k1)), shape=(n, self.n_poles))
-        if self.periodic:
-            M.sum_duplicates()  # a row wrapping round the seam lists its columns out of order
-        return M
+    def _fold_cols(self, M: sps.spmatrix) -> sps.csr_matrix:
+        """Columns of scipy's coefficients -> columns of the stored poles."""
+        if not self.periodic:
+            return M.tocsr()
+        W = sps.csr_matrix(
+            (np.ones(len(self.fold)), (np.arange(len(self.fold)), self.fold)),
+            shape=(len(self.fold), self.n_poles),
+        )
+        return (M @ W).tocsr()
 
     def design(self, u: np.ndarray) -> sps.csr_matrix:
-        return self._matrix(*self.local_basis(u))
+        u = self.wrap(u)
+        # design_matrix wants x inside [t[k], t[-k-1]]: the base interval in both cases.
+        M = BSpline.design_matrix(u, self.t, self.k)
+        return self._fold_cols(M)
 
     def design_d2(self, u: np.ndarray) -> sps.csr_matrix:
-        """Second-derivative basis values at ``u`` (sparse)."""
+        """Second-derivative basis values at ``u`` (sparse), via the derivative's knots."""
         return self.design_deriv(u, 2)
 
     def design_deriv(self, u: np.ndarray, nu: int) -> sps.csr_matrix:
         """Basis values of the ``nu``-th derivative (nu <= k) at ``u`` (sparse)."""
-        return self._matrix(*self.local_basis(u, nu))
+        return self._fold_cols(self._design_coef(u, nu))
 
     def design_local(self, u: np.ndarray) -> tuple[sps.csr_matrix, np.ndarray, np.ndarray]:
-        """:meth:`design` and :meth:`local_basis` at ``u`` from one evaluation of the basis."""
-        first, vals = self.local_basis(u)
-        return self._matrix(first, vals), first, vals
+        """:meth:`design` and :meth:`local_basis` at ``u`` from one evaluation of the basis:
+        scipy's design matrix holds exactly the k + 1 values of each row's span, in order."""
+        u = self.wrap(np.asarray(u, float))
+        M = BSpline.design_matrix(u, self.t, self.k).tocsr()
+        k1 = self.k + 1
+        if M.nnz != k1 * len(u) or not np.array_equal(M.indptr, np.arange(0, M.nnz + 1, k1)):
+            first, vals = self.local_basis(u)  # pragma: no cover - another layout of scipy's
+            return self._fold_cols(M), first, vals
+        return self._fold_cols(M), M.indices[::k1].copy(), M.data.reshape(-1, k1).copy()
 
     def local_basis(self, u: np.ndarray, nu: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """The k + 1 basis functions (or their ``nu``-th derivatives) that can be non-zero at
         each ``u``: (first (n,), values (n, k + 1)), value p belonging to scipy coefficient
         ``first + p``, that is pole ``fold[first + p]``. ``first`` is the knot span of ``u``
-        (clamped and periodic knots alike have k knots before the first break). Computed
-        by the recurrences of the basis and its derivatives on the span (compiled)."""
+        (clamped and periodic knots alike have k knots before the first break)."""
         u = self.wrap(np.asarray(u, float))
         first = self.span_of(u)
-        if nu > self.k:
-            return first, np.zeros((len(u), self.k + 1))
-        return first, _span_basis(self.t, self.k, u, first + self.k, nu)
+        M = self._design_coef(u, nu).tocsr()
+        rows = np.repeat(np.arange(M.shape[0]), np.diff(M.indptr))
+        p = M.indices - first[rows]
+        inside = (p >= 0) & (p <= self.k)
+        if np.any(M.data[~inside] != 0.0):  # pragma: no cover - a basis outside its span
+            raise GeometryError("B-spline basis has support outside its knot span")
+        vals = np.zeros((len(u), self.k + 1))
+        np.add.at(vals, (rows[inside], p[inside]), M.data[inside])
+        return first, vals
+
+    def _design_coef(self, u: np.ndarray, nu: int) -> sps.csr_matrix:
+        """Basis values of the ``nu``-th derivative at ``u``, one column per scipy coefficient
+        (before the periodic fold)."""
+        k, t = self.k, self.t
+        if nu == 0:
+            return BSpline.design_matrix(self.wrap(u), t, k).tocsr()
+        n = len(t) - k - 1
+        D = sps.identity(n, format="csr")
+        tk, kk = t, k
+        for _ in range(nu):
+            nn = len(tk) - kk - 1
+            den = tk[kk + 1 : kk + nn] - tk[1:nn]
+            f = np.where(den > 0, kk / np.where(den > 0, den, 1.0), 0.0)
+            Dk = sps.diags([-f, f], [0, 1], shape=(nn - 1, nn), format="csr")
+            D = Dk @ D
+            tk, kk = tk[1:-1], kk - 1
+        u = self.wrap(u)
+        if kk == 0:
+            # piecewise constant: design_matrix handles k=0 as well
+            B = BSpline.design_matrix(u, tk, 0)
+        else:
+            B = BSpline.design_matrix(u, tk, kk)
+        return (B @ D).tocsr()
 
     def span_of(self, u: np.ndarray) -> np.ndarray:
         b = self.breaks
         return np.clip(np.searchsorted(b, self.wrap(u), side="right") - 1, 0, len(b) - 2)
-
-
-@njit(cache=True, nogil=True)
-def _span_basis(t, k, u, span, nu):
-    """The nu-th derivatives of the k + 1 basis functions non-zero on knot interval span[i]
-    (t[span] <= u < t[span + 1], a non-empty interval) at each u[i]: the triangle of the
-    basis's recurrence, then the differences of its coefficients (Piegl and Tiller's
-    derivatives of the basis functions, A2.3), only the row nu kept."""
-    n = u.shape[0]
-    out = np.zeros((n, k + 1))
-    ndu = np.zeros((k + 1, k + 1))
-    a = np.zeros((2, k + 1))
-    left = np.zeros(k + 1)
-    right = np.zeros(k + 1)
-    for q in range(n):
-        x, i = u[q], span[q]
-        ndu[0, 0] = 1.0
-        for j in range(1, k + 1):
-            left[j] = x - t[i + 1 - j]
-            right[j] = t[i + j] - x
-            saved = 0.0
-            for r in range(j):
-                ndu[j, r] = right[r + 1] + left[j - r]
-                tmp = ndu[r, j - 1] / ndu[j, r]
-                ndu[r, j] = saved + right[r + 1] * tmp
-                saved = left[j - r] * tmp
-            ndu[j, j] = saved
-        if nu == 0:
-            for j in range(k + 1):
-                out[q, j] = ndu[j, k]
-            continue
-        for r in range(k + 1):
-            s1, s2 = 0, 1
-            a[0, 0] = 1.0
-            d = 0.0
-            for kk in range(1, nu + 1):
-                d = 0.0
-                rk, pk = r - kk, k - kk
-                if r >= kk:
-                    a[s2, 0] = a[s1, 0] / ndu[pk + 1, rk]
-                    d = a[s2, 0] * ndu[rk, pk]
-                j1 = 1 if rk >= -1 else -rk
-                j2 = kk - 1 if r - 1 <= pk else k - r
-                for j in range(j1, j2 + 1):
-                    a[s2, j] = (a[s1, j] - a[s1, j - 1]) / ndu[pk + 1, rk + j]
-                    d += a[s2, j] * ndu[rk + j, pk]
-                if r <= pk:
-                    a[s2, kk] = -a[s1, kk - 1] / ndu[pk + 1, r]
-                    d += a[s2, kk] * ndu[r, pk]
-                s1, s2 = s2, s1
-            out[q, r] = d
-        f = 1.0
-        for j in range(nu):
-            f *= k - j
-        for j in range(k + 1):
-            out[q, j] *= f
-    return out
 
 
 def _to_edge(sp: _Spline, name: str):

@@ -41,13 +41,8 @@ FIT_CONE_SPEED = 0.95
 
 
 def _kron3(M: sps.spmatrix) -> sps.csc_matrix:
-    """A scalar matrix acting on each coordinate of the poles (pole j's coordinate a at 3 j + a):
-    M kron I3, made from M's entries directly (scipy's kron builds it through block matrices)."""
-    M = sps.coo_matrix(M)
-    a = np.arange(3)
-    rows = (3 * M.row[:, None] + a).ravel()
-    cols = (3 * M.col[:, None] + a).ravel()
-    return sps.csc_matrix((np.repeat(M.data, 3), (rows, cols)), shape=(3 * M.shape[0], 3 * M.shape[1]))
+    """A scalar matrix acting on each coordinate of the poles (pole j's coordinate a at 3 j + a)."""
+    return sps.kron(sps.csr_matrix(M), sps.identity(3), format="csc")
 
 
 def _samples(sp: _Spline, per_span: int) -> np.ndarray:
