@@ -64,7 +64,7 @@ def _prototype(spec, slots, sides, piece, index: int, thickness: float, who: str
     from build123d import Edge, Face, Polyline, Solid, Vector, Wire
 
     from ..parts import checked_solid
-    from ..parts.ribs import JOINT_CLEARANCE_MM, arc_point, slot_shape
+    from ..parts.ribs import JOINT_CLEARANCE_MM, arc_point, profile_corners, slot_shape
 
     z0 = -thickness / 2.0
     v = lambda q: Vector(float(q[0]), float(q[1]), z0)  # noqa: E731
@@ -73,9 +73,8 @@ def _prototype(spec, slots, sides, piece, index: int, thickness: float, who: str
         return Solid.extrude(Face(Wire(Polyline(*[v(q) for q in ring], close=True))), Vector(0.0, 0.0, thickness))
 
     a, b = spec.angles()
-    top = arc_point(spec, spec.r_in, [a, 0.5 * (a + b), b])
-    corners = [(spec.u_back, -spec.deck_depth), tuple(top[0]), tuple(top[2]), (spec.radius, spec.z_base),
-               (spec.u_back, spec.z_base)]
+    corners = profile_corners(spec)
+    top = np.vstack([corners[1], arc_point(spec, spec.r_in, [0.5 * (a + b)])[0], corners[2]])
     wire = Wire([Edge.make_line(v(corners[0]), v(corners[1])), Edge.make_three_point_arc(v(top[0]), v(top[1]), v(top[2])),
                  Edge.make_line(v(corners[2]), v(corners[3])), Edge.make_line(v(corners[3]), v(corners[4])),
                  Edge.make_line(v(corners[4]), v(corners[0]))])

@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import GeometryError, InputError
 
 __all__ = ["Rib", "RibPiece", "RibSpec", "arc_point", "batten_stations", "joint_sides", "make_rib", "place",
-           "profile_polygon", "rib_clearance", "rib_frames", "slot_axes", "slot_shape"]
+           "profile_corners", "profile_polygon", "rib_clearance", "rib_frames", "slot_axes", "slot_shape"]
 
 #: The ribs' arcs are drawn as chords this long (mm) at most; the flat patterns fit them back
 #: with arcs.
@@ -166,6 +166,14 @@ def arc_point(spec: RibSpec, rad: float, th) -> np.ndarray:
     return np.column_stack([spec.radius - rad * np.cos(th), -rad * np.sin(th)])
 
 
+def profile_corners(spec: RibSpec) -> np.ndarray:
+    """The rib's five corners (5, 2), round its outline: the back edge's top under the deck, the
+    curved edge's top and foot, the base line's front and back ends."""
+    a, b = spec.angles()
+    ends = arc_point(spec, spec.r_in, [a, b])
+    return np.vstack([[[spec.u_back, -spec.deck_depth]], ends, [[spec.radius, spec.z_base], [spec.u_back, spec.z_base]]])
+
+
 def profile_polygon(spec: RibSpec):
     """The whole rib before its slots and joints: the curved edge from the deck's underside to
     the arc's foot, down to the base line, back along it, up the back edge."""
@@ -174,8 +182,8 @@ def profile_polygon(spec: RibSpec):
     a, b = spec.angles()
     n = max(int(math.ceil((b - a) * spec.r_in / RIB_STEP_MM)), 2)
     arc = arc_point(spec, spec.r_in, np.linspace(a, b, n + 1))
-    ring = np.vstack([[[spec.u_back, -spec.deck_depth]], arc, [[spec.radius, spec.z_base], [spec.u_back, spec.z_base]]])
-    return Polygon(ring)
+    corners = profile_corners(spec)
+    return Polygon(np.vstack([corners[:1], arc, corners[3:]]))
 
 
 def slot_axes(angle: float) -> tuple[np.ndarray, np.ndarray]:
@@ -350,9 +358,7 @@ def rib_clearance(spec, P, T, N, i: int, j: int) -> float:
     to a plane is least at a corner of the rib's convex hull, so those are measured: on the
     lip's tight turns the frames' planes converge at the arc's foot, on its outward turns
     behind the wall."""
-    top = arc_point(spec, spec.r_in, [spec.angles()[0]])[0]
-    hull = np.array([[spec.u_back, -spec.deck_depth], top, [spec.radius, -spec.r_in], [spec.radius, spec.z_base],
-                     [spec.u_back, spec.z_base]])
+    hull = profile_corners(spec)
     return min(float(((place(P[b], N[b], hull) - P[a]) @ t).min()) - spec.sheet_thickness
                for a, b, t in ((i, j, T[i]), (j, i, -T[j])))
 
