@@ -270,7 +270,7 @@ def windows_main(decimate: int) -> int:
     paths = shared_recordings()
     if paths is None:
         return 1
-    print(f"compiled steps of the fit (the walker, the basis) loaded or compiled: {_warm_up():.1f} s, not timed below")
+    print(f"compiled steps of the fit (the walker, the window scan) loaded or compiled: {_warm_up():.1f} s, not timed below")
     rows, nearest = [], []
     for path in paths:
         f = path.name

@@ -272,9 +272,22 @@ def concrete_shell(lip, *, radius: float, thickness: float, spacing: float, loft
     return ShellSolid(solid, fr, float(dev.max()), seat)
 
 
+def _face_heights(shape) -> list[tuple[float, float, object]]:
+    """(lowest z, highest z, face) of every face of ``shape``, by its box."""
+    out = []
+    for f in shape.faces():
+        box = f.bounding_box()
+        out.append((box.min.Z, box.max.Z, f))
+    return out
+
+
+def _at(heights, z: float) -> list:
+    """The faces of ``heights`` (:func:`_face_heights`) that lie level at height ``z``."""
+    return [f for lo, hi, f in heights if abs(lo - z) < 1e-6 and abs(hi - z) < 1e-6]
+
+
 def _flat_faces_at(shape, z: float):
-    return [f for f in shape.faces()
-            if abs(f.bounding_box().min.Z - z) < 1e-6 and abs(f.bounding_box().max.Z - z) < 1e-6]
+    return _at(_face_heights(shape), z)
 
 
 def level_faces(shape, z: float) -> list:
@@ -312,12 +325,12 @@ def shell_quantities(shell: ShellSolid, volume_mm3: float, solid=None) -> dict[s
     rest of ``volume_mm3`` (the solid's volume, measured by the caller)."""
     solid = shell.solid if solid is None else solid
     fr = shell.frames
-    ride, flat = riding_faces(shell, solid)[0], max(_flat_faces_at(solid, fr.level - fr.radius), key=face_area)
+    heights = _face_heights(solid)
+    ride, flat = _riding_face(solid, fr, shell.seat), max(_at(heights, fr.level - fr.radius), key=face_area)
     # the underside is the lowest level face (the solid's box is no measure of it: OCC's box
     # of a lofted face encloses its poles, which may dip below the face itself)
-    z_under = min(f.bounding_box().min.Z for f in solid.faces()
-                  if abs(f.bounding_box().max.Z - f.bounding_box().min.Z) < 1e-6)
-    under = _flat_faces_at(solid, z_under)
+    z_under = min(lo for lo, hi, _ in heights if abs(hi - lo) < 1e-6)
+    under = _at(heights, z_under)
     a_flat = face_area(flat)
     if len(under) != 1 or abs(face_area(under[0]) - a_flat) > 1e-6 * a_flat \
             or np.hypot(*np.subtract(tuple(under[0].center()), tuple(flat.center()))[:2]) > 1e-3:
