@@ -108,6 +108,29 @@ def test_ring_is_valid_and_clear_of_tubes_and_post(footing, design):
     assert ring.quantities["diameter_mm"] == pytest.approx(2 * design.ring_radius)
 
 
+def test_the_panels_steer_clear_of_the_footing_as_made_not_as_boxed(footing, design):
+    """The obstacles the panels keep off (designs.panels.footing_obstacles) are the ring's sphere
+    and the sleeve's and post's cylinders as the footing made them: the ring's centre is the
+    support point whatever its sphere's seam, and every vertex of each solid (read from its
+    B-rep) lies within the obstacle's radius of its axis."""
+    from fabkernel.curves import dist_to_polyline
+    from fabkernel.designs.panels import footing_obstacles
+
+    support, _, parts = footing
+    obstacles = {name: (np.asarray(axis), r) for name, axis, r in footing_obstacles(parts)}
+    assert set(obstacles) == {"footing-3-sleeve", "footing-3-post", "footing-3-ring"}
+    centre, r = obstacles["footing-3-ring"]
+    assert centre.tolist() == [list(support)] and r == design.ring_radius
+    assert obstacles["footing-3-post"][1] == design.post.radius
+    assert obstacles["footing-3-sleeve"][1] == design.sleeve.radius
+    for p in parts:
+        if p.id in obstacles:
+            axis, r = obstacles[p.id]
+            corners = np.array([(v.X, v.Y, v.Z) for v in p.shape.vertices()])
+            near = np.linalg.norm(corners - axis[0], axis=1) if len(axis) == 1 else dist_to_polyline(corners, axis)
+            assert near.max() <= r + 1e-6, p.id
+
+
 @pytest.mark.slow
 def test_inclined_tube_saddles_the_post():
     d = FootingDesign.for_edge(EDGE, 400.0, 400.0)  # default ring radius = edge OD

@@ -163,18 +163,18 @@ def _bar_axis(p0, p1) -> np.ndarray:
 
 def footing_obstacles(footings) -> list:
     """The footings' parts as obstacles (id, axis points, radius): a ring is the sphere it is cut
-    from, a post or sleeve its upright cylinder."""
+    from, a post or sleeve its upright cylinder, as the footing made them (their
+    ``fabrication``), not as OCC boxes their solids: a sphere's box follows its seam, and the
+    panels beside it would move with the seam."""
     out = []
     for f in footings:
         if f.shape is None or f.family not in ("footing_ring", "footing_post", "footing_sleeve"):
             continue
-        box = f.shape.bounding_box()
-        c = np.array([(box.min.X + box.max.X) / 2, (box.min.Y + box.max.Y) / 2, (box.min.Z + box.max.Z) / 2])
         if f.family == "footing_ring":
-            out.append((f.id, c[None, :], float(f.quantities["diameter_mm"]) / 2.0))
+            out.append((f.id, np.asarray(f.fabrication["centre"], float)[None, :], float(f.fabrication["radius"])))
         else:
-            r = max(box.max.X - box.min.X, box.max.Y - box.min.Y) / 2.0
-            out.append((f.id, _bar_axis((c[0], c[1], box.min.Z), (c[0], c[1], box.max.Z)), float(r)))
+            p0, p1 = f.fabrication["axis"]
+            out.append((f.id, _bar_axis(p0, p1), float(f.fabrication["radius"])))
     return out
 
 

@@ -380,6 +380,7 @@ def make_footing(design: FootingDesign, support_point, ground_z: float, joined_t
         centreline=None,
         quantities={"count": 1, "cut_length_mm": d.sleeve_length, "mass_kg": round(mass_kg(sleeve.volume), 3)},
         colour=COLOUR,
+        fabrication={"axis": ((x, y, plate_top), (x, y, sleeve_top)), "radius": d.sleeve.radius},
     )
     post_part = Part(
         id=f"{id}-post",
@@ -396,6 +397,7 @@ def make_footing(design: FootingDesign, support_point, ground_z: float, joined_t
             "mass_kg": round(mass_kg(post.volume), 3),
         },
         colour=COLOUR,
+        fabrication={"axis": ((x, y, post_bottom), (x, y, post_top)), "radius": d.post.radius},
     )
     ring_part = Part(
         id=f"{id}-ring",
@@ -404,6 +406,7 @@ def make_footing(design: FootingDesign, support_point, ground_z: float, joined_t
         shape=ring,
         quantities={"count": 1, "diameter_mm": 2 * d.ring_radius, "mass_kg": round(mass_kg(ring.volume), 3)},
         colour=COLOUR,
+        fabrication={"centre": (x, y, zs), "radius": d.ring_radius},
     )
     return [plate_part, sleeve_part, post_part, ring_part]
 
