@@ -11,7 +11,9 @@
 
 Targets: the cold command under 60 s on this 2-core machine, each rebuild under 10 s, each
 window under twice the example's cold time. Peak memory is the largest resident set of a
-process (the command's main process or any of its workers).
+process (the command's main process or any of its workers). The cold build's ``model.step``
+is measured as a fabricator's CAD gets it: its size, and the time OCC's STEP reader takes to
+read it and make its shapes (in this process, after the build).
 
 Run: python benchmarks/bench_build.py [--windows]
 """
@@ -44,6 +46,25 @@ def build_command(project: Path, out: Path) -> tuple[float, int, str]:
     r = subprocess.run([sys.executable, "-m", "fabkernel.cli", "build", str(project), "-o", str(out), "-q"],
                        capture_output=True, text=True, cwd=project.parent)
     return time.perf_counter() - t, r.returncode, (r.stdout + r.stderr).strip()[-400:]
+
+
+def step_read(path: Path) -> tuple[float, float, int]:
+    """(size in MB, seconds OCC's STEP reader takes to read the file and transfer its shapes,
+    solids read) of the STEP file at ``path``."""
+    from OCP.STEPControl import STEPControl_Reader
+    from OCP.TopAbs import TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+
+    t = time.perf_counter()
+    reader = STEPControl_Reader()
+    reader.ReadFile(str(path))
+    reader.TransferRoots()
+    dt = time.perf_counter() - t
+    exp, n = TopExp_Explorer(reader.OneShape(), TopAbs_SOLID), 0
+    while exp.More():
+        n += 1
+        exp.Next()
+    return path.stat().st_size / 1e6, dt, n
 
 
 def _rebuilds(project):
@@ -96,7 +117,8 @@ def main() -> int:
         if code != 0:
             print(f"the example's build failed ({code}): {tail}")
             return 1
-    peak_cold = _children_peak_mib()
+        peak_cold = _children_peak_mib()
+        size, t_read, n_read = step_read(Path(tmp) / "out" / "model.step")
     print(f"\n{'run':<52}{'s':>8}{'ratio':>8}  target")
     print(f"{'baseline: fabkernel build examples/climber.toml, cold':<52}{t_cold:>8.1f}{1.0:>8.2f}  "
           f"< {COLD_TARGET_S:g} s: {'met' if t_cold < COLD_TARGET_S else 'MISSED'}")
@@ -104,6 +126,7 @@ def main() -> int:
         target = "" if not what.startswith("rebuild") else \
             f"< {REBUILD_TARGET_S:g} s: {'met' if dt < REBUILD_TARGET_S else 'MISSED'}"
         print(f"{what:<52}{dt:>8.1f}{dt / t_cold:>8.2f}  {target}  ({n} parts)")
+    print(f"model.step of the cold build: {size:.1f} MB, read by OCC's STEP reader in {t_read:.1f} s ({n_read} solids)")
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak RSS: the command {peak_cold:.0f} MiB (its largest process); the session {rss:.0f} MiB, "
           f"its largest worker {_children_peak_mib():.0f} MiB")

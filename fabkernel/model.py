@@ -292,8 +292,10 @@ def mesh_area(shape, faces, deflection: float = MESH_MEASURE_DEFLECTION_MM) -> f
 
 def write_step_document(doc, path) -> bool:
     """Write an XCAF document (names and colours on its labels) as STEP at ``path``, with the
-    kernel's one set of writer settings (those of cadquery's exportAssembly: pcurves on, mm in
-    and out) and OCC's transfer statistics kept off stdout. True when the writer says done.
+    kernel's one set of writer settings (mm in and out; no p-curves: every edge is written by
+    its 3D curve only, which the reader projects onto its faces again: the file is less than half
+    the size, and a footing ring whose written p-curves lost a hole on reading comes back whole)
+    and OCC's transfer statistics kept off stdout. True when the writer says done.
     The STEP export and any check that a shape survives a STEP file write (:func:`round_trips`)
     go through this."""
     from OCP.IFSelect import IFSelect_ReturnStatus
@@ -309,7 +311,7 @@ def write_step_document(doc, path) -> bool:
     writer.SetColorMode(True)
     writer.SetNameMode(True)
     writer.SetLayerMode(True)
-    Interface_Static.SetIVal_s("write.surfacecurve.mode", 1)
+    Interface_Static.SetIVal_s("write.surfacecurve.mode", 0)
     Interface_Static.SetIVal_s("write.precision.mode", 0)
     Interface_Static.SetIVal_s("write.stepcaf.subshapes.name", 1)
     Interface_Static.SetCVal_s("xstep.cascade.unit", "MM")
