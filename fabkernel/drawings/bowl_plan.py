@@ -21,6 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..parts.shell import level_faces  # noqa: E402
 from .motion_plot import save_figure  # noqa: E402
 
 __all__ = ["draw_bowl_plan", "draw_bowl_section"]
@@ -35,7 +36,7 @@ def _deck_edge(build) -> np.ndarray | None:
     if deck is None:
         return None
     z0 = build.extras["frames"].level
-    tops = [f for f in deck.shape.faces() if abs(f.bounding_box().max.Z - z0) < 1e-6 and abs(f.bounding_box().min.Z - z0) < 1e-6]
+    tops = level_faces(deck.shape, z0)
     if not tops:
         return None
     wire = max(max(tops, key=lambda f: f.area).wires(), key=lambda w: Face(w).area)

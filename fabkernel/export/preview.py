@@ -143,8 +143,9 @@ def _image_is_blank(image) -> bool:
 
 
 def _frame_bounds(model: Model, frame) -> tuple | None:
-    """The box (xmin, xmax, ymin, ymax, zmin, zmax) of the parts named in ``frame``, by OCC."""
-    boxes = [p.shape.bounding_box() for p in model.parts if p.id in frame and p.shape is not None]
+    """The box (xmin, xmax, ymin, ymax, zmin, zmax) of the parts named in ``frame``, by OCC's
+    quick box (a camera frame needs no tighter one)."""
+    boxes = [p.shape.bounding_box(optimal=False) for p in model.parts if p.id in frame and p.shape is not None]
     if not boxes:
         return None
     lo = [min(getattr(b.min, a) for b in boxes) for a in "XYZ"]

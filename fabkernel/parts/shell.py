@@ -272,22 +272,46 @@ def concrete_shell(lip, *, radius: float, thickness: float, spacing: float, loft
     return ShellSolid(solid, fr, float(dev.max()), seat)
 
 
-def _face_heights(shape) -> list[tuple[float, float, object]]:
-    """(lowest z, highest z, face) of every face of ``shape``, by its box."""
+#: a plane face is level when its normal leans off the vertical by less than this (rad): over
+#: the 10 m of a large bowl its ends then differ in height by less than 1e-5 mm
+LEVEL_NORMAL_RAD = 1e-9
+#: a face on a surface of another kind is taken as plane when its surface lies within this of one (mm)
+LEVEL_PLANE_TOL_MM = 1e-7
+
+
+def _level_heights(shape) -> list[tuple[float, object]]:
+    """(height, face) of every face of ``shape`` that lies level: a plane whose normal is the
+    vertical, read from the plane itself, or, for a face on another kind of surface (a wall top
+    made from a lofted edge), from the plane OCC finds its surface lies in within
+    LEVEL_PLANE_TOL_MM. (OCC's box of a face is no measure of its height: it may enclose a
+    lofted face's poles, and boxing it optimally takes long on a large shell.)"""
+    from build123d import GeomType
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.GeomLib import GeomLib_IsPlanarSurface
+
     out = []
     for f in shape.faces():
-        box = f.bounding_box()
-        out.append((box.min.Z, box.max.Z, f))
+        if f.geom_type == GeomType.PLANE:
+            plane = BRepAdaptor_Surface(f.wrapped).Plane()
+        else:
+            found = GeomLib_IsPlanarSurface(BRep_Tool.Surface_s(f.wrapped), LEVEL_PLANE_TOL_MM)
+            if not found.IsPlanar():
+                continue
+            plane = found.Plan()
+        n = plane.Axis().Direction()
+        if np.hypot(n.X(), n.Y()) < LEVEL_NORMAL_RAD:
+            out.append((plane.Location().Z(), f))
     return out
 
 
 def _at(heights, z: float) -> list:
-    """The faces of ``heights`` (:func:`_face_heights`) that lie level at height ``z``."""
-    return [f for lo, hi, f in heights if abs(lo - z) < 1e-6 and abs(hi - z) < 1e-6]
+    """The faces of ``heights`` (:func:`_level_heights`) that lie level at height ``z``."""
+    return [f for h, f in heights if abs(h - z) < 1e-6]
 
 
 def _flat_faces_at(shape, z: float):
-    return _at(_face_heights(shape), z)
+    return _at(_level_heights(shape), z)
 
 
 def level_faces(shape, z: float) -> list:
@@ -325,11 +349,11 @@ def shell_quantities(shell: ShellSolid, volume_mm3: float, solid=None) -> dict[s
     rest of ``volume_mm3`` (the solid's volume, measured by the caller)."""
     solid = shell.solid if solid is None else solid
     fr = shell.frames
-    heights = _face_heights(solid)
+    heights = _level_heights(solid)
     ride, flat = _riding_face(solid, fr, shell.seat), max(_at(heights, fr.level - fr.radius), key=face_area)
     # the underside is the lowest level face (the solid's box is no measure of it: OCC's box
     # of a lofted face encloses its poles, which may dip below the face itself)
-    z_under = min(lo for lo, hi, _ in heights if abs(hi - lo) < 1e-6)
+    z_under = min(h for h, _ in heights)
     under = _at(heights, z_under)
     a_flat = face_area(flat)
     if len(under) != 1 or abs(face_area(under[0]) - a_flat) > 1e-6 * a_flat \
