@@ -95,7 +95,12 @@ def draw_sheet(placed: list[FlatPart], rules: SheetRules, path: Path, title: str
 
     from ..export.atomic import atomic_path
 
-    fig, ax = plt.subplots(figsize=(12, 12 * rules.width_mm / rules.length_mm + 0.8), dpi=110)
+    width, height = 12.0, 12.0 * rules.width_mm / rules.length_mm + 0.8
+    fig, ax = plt.subplots(figsize=(width, height), dpi=110)
+    # margins fixed in inches (tick labels left, the title above, the axis label below): the
+    # sheet is the same shape on every picture, and laying it out each time took as long as
+    # drawing it
+    fig.subplots_adjust(left=0.6 / width, right=1.0 - 0.2 / width, bottom=0.55 / height, top=1.0 - 0.35 / height)
     ax.add_patch(Rectangle((0, 0), rules.length_mm, rules.width_mm, fill=False, lw=1.2, ec="0.3"))
     m = rules.margin_mm
     ax.add_patch(Rectangle((m, m), rules.length_mm - 2 * m, rules.width_mm - 2 * m, fill=False, lw=0.6, ec="0.6", ls="--"))
@@ -111,7 +116,6 @@ def draw_sheet(placed: list[FlatPart], rules: SheetRules, path: Path, title: str
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=10)
     ax.set_xlabel("mm")
-    fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     plt.close(fig)
