@@ -855,71 +855,61 @@ def _mesh(panel: Panel, holes: bool):
     return v2a, v3, nv, np.asarray(tris, int)
 
 
-def _sewn(panel: Panel, thickness: float, holes: bool):
-    """The sheet as a solid of plane faces: the strip's triangles (with the holes as polygons,
-    if ``holes``) offset half the thickness to either side, closed along the cut edges, plane
-    neighbours merged into one face. The shell is built on the mesh's own topology: one vertex
-    per corner and one edge per side, each side shared by the two faces it bounds and run in
-    opposite directions by them, so the faces are oriented alike by construction (no sewing
-    and no orientation fix; the merge can still leave a shell OCC cannot check valid: the
-    caller checks)."""
-    from OCP.BRep import BRep_Builder
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakeVertex
-    from OCP.BRepGProp import BRepGProp
-    from OCP.GProp import GProp_GProps
-    from OCP.ShapeUpgrade import ShapeUpgrade_UnifySameDomain
-    from OCP.TopoDS import TopoDS, TopoDS_Shell, TopoDS_Solid, TopoDS_Wire
+def _face(points):
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakePolygon
     from OCP.gp import gp_Pnt
 
+    poly = BRepBuilderAPI_MakePolygon()
+    for p in points:
+        poly.Add(gp_Pnt(*map(float, p)))
+    poly.Close()
+    return BRepBuilderAPI_MakeFace(poly.Wire(), True).Face()
+
+
+def _sewn(panel: Panel, thickness: float, holes: bool):
+    """The sheet as a solid of plane faces: the strip's triangles (with the holes as polygons,
+    if ``holes``) offset half the thickness to either side, closed along the cut edges; plane
+    neighbours merged into one face (OCC's merge can leave a shell it cannot orient: the
+    caller checks)."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid, BRepBuilderAPI_Sewing
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+    from OCP.ShapeFix import ShapeFix_Solid
+    from OCP.ShapeUpgrade import ShapeUpgrade_UnifySameDomain
+    from OCP.TopAbs import TopAbs_SHELL
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
     _, v3, nv, tris = _mesh(panel, holes)
-    if not len(tris):
-        raise GeometryError(f"panel {panel.id}: its outline leaves no sheet on the strip")
-    h, n = thickness / 2.0, len(v3)
-    corners = np.vstack([v3 + h * nv, v3 - h * nv])  # top i, bottom n + i
-    vertices = [BRepBuilderAPI_MakeVertex(gp_Pnt(*map(float, p))).Vertex() for p in corners]
-    edges: dict[tuple[int, int], object] = {}
-    builder, shell = BRep_Builder(), TopoDS_Shell()
-    builder.MakeShell(shell)
-
-    def side(i: int, j: int):
-        e = edges.get((i, j) if i < j else (j, i))
-        if e is None:
-            e = edges[(i, j) if i < j else (j, i)] = BRepBuilderAPI_MakeEdge(vertices[min(i, j)], vertices[max(i, j)]).Edge()
-        return e if i < j else TopoDS.Edge_s(e.Reversed())
-
-    def face(i: int, j: int, k: int):
-        wire = TopoDS_Wire()
-        builder.MakeWire(wire)
-        for e in (side(i, j), side(j, k), side(k, i)):
-            builder.Add(wire, e)
-        wire.Closed(True)
-        builder.Add(shell, BRepBuilderAPI_MakeFace(wire, True).Face())
-
-    uses: dict[tuple[int, int], int] = {}
+    h = thickness / 2.0
+    top, bot = v3 + h * nv, v3 - h * nv
+    sew = BRepBuilderAPI_Sewing(1e-4)
+    count: dict[tuple[int, int], int] = {}
     for a, b, c in tris:
-        face(a, b, c)
-        face(n + a, n + c, n + b)
+        sew.Add(_face([top[a], top[b], top[c]]))
+        sew.Add(_face([bot[a], bot[c], bot[b]]))
         for e in ((a, b), (b, c), (c, a)):
             key = (min(e), max(e))
-            uses[key] = uses.get(key, 0) + 1
-    for t in tris:
-        for a, b in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0])):
-            if uses[(min(a, b), max(a, b))] == 1:  # a boundary side: the sheet's cut edge
-                face(b, a, n + a)
-                face(b, n + a, n + b)
-    shell.Closed(True)
-    solid = TopoDS_Solid()
-    builder.MakeSolid(solid)
-    builder.Add(solid, shell)
-    props = GProp_GProps()
-    BRepGProp.VolumeProperties_s(solid, props)
-    if props.Mass() < 0:  # the triangles' winding put the faces facing in
-        solid.Reverse()
-    unify = ShapeUpgrade_UnifySameDomain(solid, True, True, False)
+            count[key] = count.get(key, 0) + 1
+    directed = {(a, b) for t in tris for a, b in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))}
+    for a, b in directed:
+        if count[(min(a, b), max(a, b))] == 1:  # a boundary edge: the sheet's cut edge
+            sew.Add(_face([top[b], top[a], bot[a]]))
+            sew.Add(_face([top[b], bot[a], bot[b]]))
+    sew.Perform()
+    exp = TopExp_Explorer(sew.SewedShape(), TopAbs_SHELL)
+    if not exp.More():
+        raise GeometryError(f"panel {panel.id}: its faces do not close into a shell")
+    fix = ShapeFix_Solid(BRepBuilderAPI_MakeSolid(TopoDS.Shell_s(exp.Current())).Solid())
+    fix.Perform()
+    unify = ShapeUpgrade_UnifySameDomain(fix.Solid(), True, True, False)
     unify.SetLinearTolerance(1e-6)
     unify.SetAngularTolerance(1e-9)
     unify.Build()
-    return unify.Shape()
+    shape = unify.Shape()
+    props = GProp_GProps()
+    BRepGProp.VolumeProperties_s(shape, props)
+    return shape.Reversed() if props.Mass() < 0 else shape  # the faces came out facing in
 
 
 def _drilled(shape, panel: Panel, thickness: float):
