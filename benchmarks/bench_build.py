@@ -51,20 +51,15 @@ def build_command(project: Path, out: Path) -> tuple[float, int, str]:
 def step_read(path: Path) -> tuple[float, float, int]:
     """(size in MB, seconds OCC's STEP reader takes to read the file and transfer its shapes,
     solids read) of the STEP file at ``path``."""
+    from build123d import Compound
     from OCP.STEPControl import STEPControl_Reader
-    from OCP.TopAbs import TopAbs_SOLID
-    from OCP.TopExp import TopExp_Explorer
 
     t = time.perf_counter()
     reader = STEPControl_Reader()
     reader.ReadFile(str(path))
     reader.TransferRoots()
     dt = time.perf_counter() - t
-    exp, n = TopExp_Explorer(reader.OneShape(), TopAbs_SOLID), 0
-    while exp.More():
-        n += 1
-        exp.Next()
-    return path.stat().st_size / 1e6, dt, n
+    return path.stat().st_size / 1e6, dt, len(Compound(reader.OneShape()).solids())
 
 
 def _rebuilds(project):

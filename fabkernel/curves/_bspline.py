@@ -130,13 +130,8 @@ class _Spline:
             Dk = sps.diags([-f, f], [0, 1], shape=(nn - 1, nn), format="csr")
             D = Dk @ D
             tk, kk = tk[1:-1], kk - 1
-        u = self.wrap(u)
-        if kk == 0:
-            # piecewise constant: design_matrix handles k=0 as well
-            B = BSpline.design_matrix(u, tk, 0)
-        else:
-            B = BSpline.design_matrix(u, tk, kk)
-        return (B @ D).tocsr()
+        # (design_matrix takes the piecewise constant basis, kk = 0, as well)
+        return (BSpline.design_matrix(self.wrap(u), tk, kk) @ D).tocsr()
 
     def span_of(self, u: np.ndarray) -> np.ndarray:
         b = self.breaks

@@ -310,13 +310,9 @@ def _at(heights, z: float) -> list:
     return [f for h, f in heights if abs(h - z) < 1e-6]
 
 
-def _flat_faces_at(shape, z: float):
-    return _at(_level_heights(shape), z)
-
-
 def level_faces(shape, z: float) -> list:
     """The flat faces of ``shape`` at height ``z`` (the deck's top, the flat bottom)."""
-    return _flat_faces_at(shape, z)
+    return _at(_level_heights(shape), z)
 
 
 def riding_faces(shell: ShellSolid, solid=None) -> list:
@@ -324,7 +320,7 @@ def riding_faces(shell: ShellSolid, solid=None) -> list:
     transition below the coping's groove and the flat bottom's top."""
     solid = shell.solid if solid is None else solid
     fr = shell.frames
-    return [_riding_face(solid, fr, shell.seat)] + _flat_faces_at(solid, fr.level - fr.radius)
+    return [_riding_face(solid, fr, shell.seat)] + level_faces(solid, fr.level - fr.radius)
 
 
 def face_area(face, eps: float = 1e-7) -> float:
@@ -386,7 +382,7 @@ def deck_slab(shell: ShellSolid, *, width: float, depth: float, edge_round: floa
         raise InputError(f"bowl deck edge round {edge_round:g} mm: give less than the deck's depth {depth:g} mm "
                          f"and width {width:g} mm")
     z0 = shell.frames.level
-    top = _flat_faces_at(shell.solid, z0)
+    top = level_faces(shell.solid, z0)
     if len(top) != 1:
         raise GeometryError(f"bowl deck: the shell has {len(top)} flat faces at the lip's height, not the one wall top")
     # the wall top is a band between the lip and the shell's back (its two closed edges; the
@@ -412,7 +408,7 @@ def deck_slab(shell: ShellSolid, *, width: float, depth: float, edge_round: floa
     slab = slab.solids()[0] if len(slab.solids()) == 1 else None
     if slab is None:
         raise GeometryError("bowl deck: the slab round the wall did not come out as one solid")
-    deck_top = max(_flat_faces_at(slab, z0), key=lambda f: f.area)
+    deck_top = max(level_faces(slab, z0), key=lambda f: f.area)
     rim = _outer_wire(deck_top).edges()
     slab = slab.fillet(float(edge_round), rim)
     if not slab.is_valid:
